@@ -36,6 +36,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from dataclasses import replace  # noqa: E402
+
 from swpd.config import VisionSettings  # noqa: E402
 from swpd.geometry import Pose  # noqa: E402
 from swpd.stereo import calibration  # noqa: E402
@@ -87,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", help="comma-separated scene names (default: all)")
     ap.add_argument("--cache", help="folder to keep rendered pairs between runs")
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--no-joint-hint", action="store_true",
+                    help="detect lap and tee scenes with vision.joint auto, not the scene's joint type")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     try:
@@ -96,13 +100,21 @@ def main(argv=None) -> int:
         return 1
     calib = calibration.load(ROOT / "config" / "calibration.example.yaml")
     names = args.scenes.split(",") if args.scenes else sc.available_scenes()
-    S = VisionSettings()
+    S0 = VisionSettings()
     cache = Path(args.cache) if args.cache else None
     rows = []
+    auto_rows = []  # lap / tee pairs detected without the joint hint (vision.joint auto)
     for name in names:
         scene = sc.load_scene(name)
+        # as an integrator configures the cell: vision.joint names a lap or tee workpiece
+        hinted = scene.workpiece.joint in ("lap", "tee") and not args.no_joint_hint
+        S = replace(S0, joint=scene.workpiece.joint) if hinted else S0
         for i, pose, knobs in _cases(scene, calib, args.cases_per_scene):
             left, right, truth = _render(scene, calib, pose, i, knobs, cache)
+            if hinted:
+                for side, det in zip(("left", "right"), vswp.detect_pair(left, right, S0, calib)):
+                    e = None if det.swp_px is None else float(np.linalg.norm(np.subtract(det.swp_px, truth["swp_px"][side])))
+                    auto_rows.append((scene.workpiece.joint, det.ok, e))
             t0 = time.perf_counter()
             an_l = vswp.analyse(left, S)
             an_r = vswp.analyse(right, S)
@@ -160,6 +172,15 @@ def main(argv=None) -> int:
                     print(f"{name:24s} {i:2d} {side:5s} q={qualified:d} ok={det.ok:d} err={err if err is None else round(err, 3)} "
                           f"coarse={coarse if coarse is None else round(coarse, 2)} conf={det.confidence:.2f} {det.source} {det.reason}")
     _report(rows)
+    if auto_rows:
+        print()
+        print("Lap and tee scenes above ran with vision.joint set to the scene's joint (lap refuses, tee is located); "
+              "the same images with vision.joint auto:")
+        for joint in sorted({r[0] for r in auto_rows}):
+            rs = [r for r in auto_rows if r[0] == joint]
+            ok = [r for r in rs if r[1]]
+            wrong = sum(1 for r in ok if r[2] is None or r[2] > WRONG_PX)
+            print(f"  {joint:5s} {len(rs)} images: found {len(ok)}, confident wrong (> {WRONG_PX} px) {wrong}")
     return 0
 
 

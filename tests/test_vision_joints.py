@@ -1,8 +1,9 @@
 """Lap and tee joints (paper Figure 2) against the renderer's truth: never a confident wrong answer.
 
-The detector's band model finds the centre of the whole dark band; in a lap (tee) joint that is
-the crevice *plus* the step's face, ~0.5-1 px off the crevice's centre, which is the renderer's
-(and the welder's) seam line. Until the crevice is located on its own, such cases must be refused.
+The detector's band model finds the centre of the whole dark band; in a lap joint that is the
+crevice *plus* the upper plate's face, ~0.5-1 px off the crevice's centre, which is the
+renderer's (and the welder's) seam line: lap views are refused. A tee's web face is wide, the
+band's edges are the crevice's own: with vision.joint tee the SWP is located.
 """
 
 from dataclasses import replace
@@ -45,14 +46,54 @@ def test_lap_step_between_the_plate_edges_is_refused(lap_pair):
     assert "step" in det.reason
 
 
-@pytest.mark.parametrize("joint", ["lap", "tee"])
-def test_lap_and_tee_hints_refuse_honestly(lap_pair, joint):
-    s = replace(S, joint=joint)
+def test_lap_hint_refuses_honestly(lap_pair):
+    s = replace(S, joint="lap")
     for img in (lap_pair.left, lap_pair.right):
         det = detect_swp(img, s)
         assert not det.ok
-        assert det.reason
+        assert "lap" in det.reason
         assert det.confidence < s.min_confidence
+
+
+@pytest.fixture(scope="module")
+def tee_pair():
+    scene = sc.load_scene("tee-steel")
+    return render.render_pair(scene, CALIB, sc.default_capture_pose(scene, CALIB), seed=0)
+
+
+def test_tee_hint_locates_the_crevice_on_the_flange_edge(tee_pair):
+    # vision.joint tee: the thin crevice beside the (darker) web face is found at full
+    # resolution, and the SWP is where its centre line meets the flange's top edge
+    from swpd.vision import detect_pair
+
+    dl, dr = detect_pair(tee_pair.left, tee_pair.right, replace(S, joint="tee"), CALIB)
+    for side, det in (("left", dl), ("right", dr)):
+        assert det.ok, (side, det.reason)
+        assert np.linalg.norm(np.subtract(det.swp_px, tee_pair.truth["swp_px"][side])) < 0.3, side
+
+
+def test_tee_without_the_hint_is_right_or_refused(tee_pair):
+    # auto mode: the right view's first (half-resolution) pass takes the web's face for the seam
+    # and finds no boundary; whatever comes out is either right or refused with a reason
+    for side, img in (("left", tee_pair.left), ("right", tee_pair.right)):
+        det = detect_swp(img, S)
+        if det.ok:
+            assert np.linalg.norm(np.subtract(det.swp_px, tee_pair.truth["swp_px"][side])) < 1.0, side
+        else:
+            assert det.reason
+
+
+def test_thin_line_pass_finds_the_tee_crevice_the_first_pass_misses(tee_pair):
+    from swpd.vision import swp as vswp
+
+    seam, _ = vswp._find_thin_seam(tee_pair.right, S)
+    assert seam is not None
+    t = np.asarray(tee_pair.truth["swp_px"]["right"])
+    e = np.asarray(tee_pair.truth["ewp_px"]["right"])
+    # the found line runs along the crevice: both true ends lie on it (within 2 px)
+    for p in (t, e):
+        s_, t_ = seam.curve.to_frame(p[None])
+        assert abs(float(t_[0] - seam.curve.t_at(s_)[0])) < 2.0
 
 
 def test_butt_hint_keeps_butt_results():

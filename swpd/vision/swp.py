@@ -158,16 +158,42 @@ class _Seam:
     s_lo: float
     s_hi: float
     ellipse: tuple | None = None
-    ridge_points: np.ndarray | None = None  # every ridge-mask pixel (full-res coords), junctions too
 
 
 def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:
-    """The seam: the best long, thin dark line with plate on both sides (ridge map, components)."""
-    # The ridge map runs at half resolution (pyrDown): the seam only has to be found and
-    # followed to ~1 px here; the fine step works on the full image.
-    half = cv2.pyrDown(grey)
+    """The seam: the best long, thin dark line with plate on both sides (ridge map, components).
+
+    At half resolution. :func:`analyse` falls back to :func:`_find_thin_seam` (full resolution,
+    thin lines, a lower depth threshold) when this seam gives no result: a tee's crevice runs
+    beside the web's face, much darker than a plate, so its ridge (depth below the darker side)
+    is faint, a 1-1.5 px crevice all but vanishes in the half-resolution map, and the face
+    itself (a dark band ~20 px wide) can be taken for the seam there.
+    """
+    return _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD)
+
+
+def _find_thin_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:
+    """The second pass of :func:`_find_seam` (full resolution, thin lines, lower threshold)."""
+    return _find_seam_at(grey, settings, 1, SECOND_PASS_DEPTH_MAD)
+
+
+#: A seam's mean ridge depth must exceed the ridge map's median by this many MADs (texture noise)
+FIRST_PASS_DEPTH_MAD = 6.0
+#: ... and in the full-resolution second pass (tee-steel's crevice: 4.7-5 MADs)
+SECOND_PASS_DEPTH_MAD = 4.0
+#: ... whose ridge map's structuring element is this wide (px): dark lines up to ~5 px
+SECOND_PASS_SE_PX = 7
+
+
+def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_mad: float) -> tuple[_Seam | None, str]:
+    """One pass of :func:`_find_seam` on the image reduced by ``scale`` (2: pyrDown, 1: as is)."""
+    # The ridge map runs at half resolution (pyrDown) in the first pass: the seam only has to be
+    # found and followed to ~1 px here; the fine step works on the full image.
+    half = cv2.pyrDown(grey) if scale == 2 else grey
     max_w = float(settings.max_seam_width_px)
-    k = int(round(max_w)) + 2
+    # the second pass looks for thin lines only (SECOND_PASS_SE_PX): a wider element finds a tee's
+    # whole web face, a dark band ~20 px wide, and the plates' end walls
+    k = int(round(max_w * 2 / scale)) + 2 if scale == 2 else SECOND_PASS_SE_PX
     se = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     # replicate padding: a strip of table between a plate and the image border must not look
     # like a thin dark line (the default border would close it)
@@ -177,7 +203,9 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     sub = ridge[::4, ::4].astype(np.float32)
     med = float(_fit.fast_median(sub))
     mad = float(_fit.fast_median(np.abs(sub - med))) * 1.4826 + 0.5
-    thr = max(med + 5.0, med + 3.0 * mad, 0.3 * rmax)
+    # (the thin-line pass keeps faint lines: one very dark line elsewhere - a web's shadow -
+    # must not raise the threshold above a tee's crevice)
+    thr = max(med + 5.0, med + 3.0 * mad, (0.3 if scale == 2 else 0.0) * rmax)
     if rmax < 8.0:
         return None, "no seam: no dark line in the image"
     mask_all = (ridge > thr).astype(np.uint8)
@@ -208,9 +236,9 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     ys, xs = my[coherent], mx[coherent]
     lab = labels[ys, xs]
     wv = ridge[ys, xs].astype(np.float64)
-    xs = xs.astype(np.float64) * 2.0  # full-resolution pixel coordinates
-    ys = ys.astype(np.float64) * 2.0
-    area = stats[:, cv2.CC_STAT_AREA].astype(np.float64) * 4.0
+    xs = xs.astype(np.float64) * scale  # full-resolution pixel coordinates
+    ys = ys.astype(np.float64) * scale
+    area = stats[:, cv2.CC_STAT_AREA].astype(np.float64) * scale * scale
     sw = np.bincount(lab, weights=wv, minlength=n)
     cnt = np.bincount(lab, minlength=n).astype(np.float64)
     sx = np.bincount(lab, weights=xs, minlength=n)
@@ -234,10 +262,19 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     mean_ridge = sw / a
     # a seam is long, thin and clearly darker than what noise and texture make of the map
     score[(area < 40) | (length < 24) | (width > 3 * max_w) | (length < 5 * width)] = 0
-    score[mean_ridge < med + 6.0 * mad] = 0
+    score[mean_ridge < med + depth_mad * mad] = 0
     # A seam runs inside the workpiece: bright plate on both sides. A plate's side wall seen
     # edge-on is also a thin dark line, but with the (darker) table on one side. Weigh the best
     # few candidates by the darker of their two sides.
+    if scale == 1:
+        # The thin-line pass also sees the plates' end walls edge-on (a thin dark line between a
+        # plate and the table, ending at the seam in a T): a seam runs *inside* the workpiece's
+        # outline, an end wall on it. Candidates are weighed by their share of points well
+        # inside the convex hull of the bright (plate) area.
+        inside = _inside_workpiece(grey, xs, ys)
+        if inside is not None:
+            share = np.bincount(lab, weights=inside, minlength=n) / a
+            score *= np.clip((share - 0.5) / 0.4, 0, 1)
     top = np.argsort(-score)[:5]
     top = top[score[top] > 0]
     if len(top) == 0:
@@ -245,13 +282,13 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     hh2, ww2 = half.shape
     for lb in top:
         m = lab == lb
-        px, py = xs[m] / 2.0, ys[m] / 2.0  # half-resolution coordinates
+        px, py = xs[m] / scale, ys[m] / scale  # ridge-map coordinates
         ev_u = np.array([cxx[lb] - l1[lb], cxy[lb]])  # normal of the main axis if abs(cxy[lb]) > 1e-9 else (np.array([0.0, 1.0]) if cxx[lb] >= cyy[lb] else np.array([1.0, 0.0]))
         nv = ev_u / max(np.linalg.norm(ev_u), 1e-9)
         side_levels = []
         for sgn in (-1, 1):
-            qx = np.clip(np.round(px + sgn * 4 * nv[0]), 0, ww2 - 1).astype(int)
-            qy = np.clip(np.round(py + sgn * 4 * nv[1]), 0, hh2 - 1).astype(int)
+            qx = np.clip(np.round(px + sgn * 8 / scale * nv[0]), 0, ww2 - 1).astype(int)
+            qy = np.clip(np.round(py + sgn * 8 / scale * nv[1]), 0, hh2 - 1).astype(int)
             side_levels.append(float(_fit.fast_median(half[qy, qx])))
         score[lb] *= (min(side_levels) / 255.0) ** 2
     best = int(top[np.argmax(score[top])])
@@ -286,37 +323,43 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
         ell = cv2.fitEllipse(pts.astype(np.float32))
         (ex, ey), (ea, eb), _ = ell
         curve = _fit.Curve(np.array([ex, ey]), np.array([1.0, 0.0]), np.array([0.0]), (0.0, 0.0), 0.0, len(pts), np.ones(len(pts), bool))
-        hw = float(np.clip(4 * len(pts) / max(np.pi * (ea + eb) / 2, 1) / 2 - 1.0, 0.5, max_w))
+        hw = float(np.clip(scale * scale * len(pts) / max(np.pi * (ea + eb) / 2, 1) / 2 - scale / 2, 0.5, max_w))
         return _Seam(curve, pts, wts, hw, True, depth, 0.0, 0.0, ell), ""
     curve = _fit.fit_curve(pts, degree=settings.poly_degree, weights=wts, reject=3.0, min_tol_px=2.0)
     if curve is None:
         return None, "no seam: the dark line cannot be fitted"
     s, _ = curve.to_frame(pts[curve.inliers])
     s_lo, s_hi = float(_fit.fast_quantile(s, 0.3)), float(_fit.fast_quantile(s, 99.7))
-    # extend the ends through the junction zones cut above: pixels of the full mask on the
-    # curve, contiguous with the seam
-    ext = np.stack([mx, my], axis=1).astype(np.float64) * 2.0
-    s_lo = _extend_end(curve, s_lo, ext, -1)
-    s_hi = _extend_end(curve, s_hi, ext, +1)
+    # (The seam's ends are not extended through the junction zones cut above: an extension
+    # through the full mask's pixels on the curve was measured - S-curve p95 0.21 -> 0.28 px -
+    # and the local end fits of _end_curve find the ends as well.)
     length_px = max(s_hi - s_lo, 1.0)
     # half-resolution mask pixels each stand for 4; the pyrDown blur widens the mask ~2 px
-    hw = float(4 * curve.inliers.sum() / length_px / 2) - 1.0
-    return _Seam(curve, pts, wts, float(np.clip(hw, 0.5, max_w)), False, depth, s_lo, s_hi, None, ext), ""
+    hw = float(scale * scale * curve.inliers.sum() / length_px / 2) - scale / 2
+    return _Seam(curve, pts, wts, float(np.clip(hw, 0.5, max_w)), False, depth, s_lo, s_hi, None), ""
 
 
-def _extend_end(curve: _fit.Curve, s_end: float, ext: np.ndarray, sign: int, tol: float = 2.5, step: float = 3.0) -> float:
-    """Move a seam end (sign +1: the high-s end) along the curve through ridge pixels that lie
-    on it and follow each other without a gap of more than ``step`` px."""
-    es, et = curve.to_frame(ext)
-    near = np.abs(et - curve.t_at(es)) <= tol
-    beyond = np.sort((es[near] - s_end) * sign)
-    beyond = beyond[beyond > 0]
-    if not len(beyond):
-        return s_end
-    steps = np.diff(np.concatenate([[0.0], beyond]))
-    stop = np.flatnonzero(steps > step)
-    reach = beyond[stop[0] - 1] if len(stop) and stop[0] > 0 else (0.0 if len(stop) else beyond[-1])
-    return float(s_end + sign * reach)
+def _inside_workpiece(grey: np.ndarray, xs: np.ndarray, ys: np.ndarray, margin_px: float = 6.0) -> np.ndarray | None:
+    """1.0 for the points (full-resolution xs, ys) more than ``margin_px`` inside the convex hull
+    of the image's bright areas (the plates, Otsu's threshold at half resolution), else 0."""
+    half = cv2.pyrDown(grey)
+    _, bright = cv2.threshold(half, 0, 1, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(bright, 8, cv2.CV_32S)
+    if n <= 1:
+        return None
+    # the plates, and bright parts of the workpiece beyond a dark face (a tee's web top): every
+    # bright area of some size; specks of table texture are far smaller
+    areas = stats[:, cv2.CC_STAT_AREA]
+    keep = np.flatnonzero(areas >= max(50, 0.02 * areas[1:].max()))
+    keep = keep[keep > 0]
+    pts = cv2.findNonZero(np.isin(labels, keep).astype(np.uint8))
+    hull = cv2.convexHull(pts)
+    mask = np.zeros_like(half)
+    cv2.fillConvexPoly(mask, hull, 1)
+    dist = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
+    hx = np.clip((xs / 2).astype(int), 0, half.shape[1] - 1)
+    hy = np.clip((ys / 2).astype(int), 0, half.shape[0] - 1)
+    return (dist[hy, hx] * 2 > margin_px).astype(np.float64)
 
 
 def _end_curve(seam: _Seam, at_hi: bool, degree: int = 2, length: float = 70.0):
@@ -344,8 +387,6 @@ def _end_curve(seam: _Seam, at_hi: bool, degree: int = 2, length: float = 70.0):
         if local is not None:
             s_loc, _ = local.to_frame(P[local.inliers])
             s_end = float(_fit.fast_quantile(s_loc, 99.7))
-            if seam.ridge_points is not None:
-                s_end = _extend_end(local, s_end, seam.ridge_points, +1)
             return local, s_end, float(s_loc.min())
     # fall back to the global curve, re-expressed outwards
     u = g.tangent_at(s_end_g) * (1.0 if at_hi else -1.0)
@@ -608,14 +649,38 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         end.factors["fit"] = 0.3
         end.reason = "sub-pixel fit failed; pixel-level corners used"
     else:
-        swp_sub, corners_sub, fit_q, contrast_q, sym_q, sides, bdirs, jog, wfit, blurs, corners_plain = ref
+        swp_sub, corners_sub, fit_q, contrast_q, sym_q, sides, bdirs, jog, wfit, blurs, corners_plain, geo = ref
         end.swp = swp_sub
         end.corners = corners_sub
         end.factors["fit"] = fit_q
         end.factors["contrast"] = contrast_q
         end.factors["symmetry"] = sym_q
         end.factors["boundary"] = 1.0 if sides == 2 and len(boundary) == 2 else 0.7
-        occ = min(_boundary_ends_at_plate(grey_f, corners_plain[0 if sd < 0 else 1], bdirs[sd], u) for sd in (-1, 1))
+        occ_side = {sd: _boundary_ends_at_plate(grey_f, corners_plain[0 if sd < 0 else 1], bdirs[sd], u) for sd in (-1, 1)}
+        occ = min(occ_side.values())
+        joint = getattr(settings, "joint", "auto")
+        stepped = joint == "tee"
+        lower = 0
+        if stepped:
+            # A tee joint (vision.joint): the SWP is where the crevice's centre line meets the
+            # flange's top edge, which runs on under the crevice; the other side's "boundary" is
+            # the web's end edge, which runs up the web.
+            lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"])
+            st = _stepped_swp(geo, lower)
+            if st is None:
+                return _End(False, "tee joint: the crevice's centre line misses the flange's edge", initial=initial)
+            end.swp, end.corners = st
+            occ = occ_side[lower]
+            end.factors["fit"] = float(np.clip(np.sqrt(geo["q_band"] * geo["q_side"][lower]) * 1.15, 0, 1))
+            # the crevice's edges against the noise (beside a tee's dark web face the band is
+            # shallow below its darker side, but each edge is a clear step) and the lower
+            # plate's top edge: the other side's "boundary" is not used
+            prof = geo["prof"]
+            edge_contrast = min(abs(prof.level_neg - prof.level_gap), abs(prof.level_pos - prof.level_gap))
+            end.factors["contrast"] = float(np.clip(min(edge_contrast * max(wfit, 1.0), geo["conts"][lower])
+                                                    / (6 * geo["noise"] + 1e-3), 0, 1))
+            end.factors["symmetry"] = 1.0  # both corners lie on the one boundary line
+            end.factors["boundary"] = 1.0 if lower in boundary else 0.7
         end.factors["occlusion"] = occ
         if occ < 0.5:
             end.reason = "SWP occluded? the boundary edge runs on past the plate (an occluder's silhouette)"
@@ -623,7 +688,11 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         # the dark band is the crevice plus the step's face, its centre ~1 px off the crevice's)
         # and a band wider than the detector is tuned for are refused, not guessed.
         end.factors["band"] = 1.0
-        if jog > STEP_JOG_PX:
+        if stepped:
+            if wfit > 2.0 * settings.max_seam_width_px + 1.0:
+                end.factors["band"] = 0.05
+                end.reason = f"seam band {wfit:.1f} px wide, wider than vision.max_seam_width_px"
+        elif jog > STEP_JOG_PX:
             end.factors["band"] = 0.05
             end.reason = (f"the plate edges step by {jog:.1f} px at the seam (a lap or tee joint's step face beside "
                           "the crevice?): the band centre would be biased")
@@ -744,10 +813,12 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     seam_contrast = max(min(prof.level_neg, prof.level_pos) - prof.level_gap, 1e-3)
     q = [np.exp(-((prof.rms / seam_contrast / 0.18) ** 2))]
     conts = []
+    q_side = {}
     for side in (-1, 1):
         st = res[side][2]
         cst = max(st.contrast, 1e-3)
-        q.append(np.exp(-((st.rms / cst / 0.12) ** 2)))
+        q_side[side] = float(np.exp(-((st.rms / cst / 0.12) ** 2)))
+        q.append(q_side[side])
         conts.append(cst)
     fit_q = float(np.clip(np.prod(q) ** (1 / len(q)) * 1.15, 0, 1))
     noise = _noise_sigma_patch(vals)
@@ -765,7 +836,57 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     jog = float(abs(res[1][0] - res[-1][0])) if two_sides else 0.0
     # (only narrow bands are judged by their edge blurs: see the ``band`` factor)
     blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg[ms], tu[ms], vals[ms], prof)
-    return swp, [cw[-1], cw[1]], fit_q, contrast_q, sym_q, (2 if two_sides else 1), bdirs, jog, wfit, blurs, [cw_plain[-1], cw_plain[1]]
+    # what a stepped joint's SWP is computed from (see _stepped_swp)
+    geo = dict(prof=prof, res=res, o=o, u=u, nrm=nrm, q_band=float(q[0]), q_side=q_side, two_sides=two_sides,
+               sg=sg[ms], tu=tu[ms], vals=vals[ms], noise=noise, conts={-1: conts[0], 1: conts[1]})
+    return (swp, [cw[-1], cw[1]], fit_q, contrast_q, sym_q, (2 if two_sides else 1), bdirs, jog, wfit, blurs,
+            [cw_plain[-1], cw_plain[1]], geo)
+
+
+def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict) -> int:
+    """Which side of a tee seam (-1 / +1 in the local frame) the flange (lower plate) is on.
+
+    In order: the only side where a boundary edge was found; the side whose boundary ends at
+    the plate's corner (the web's end edge runs on up the web, like an occluder's silhouette);
+    the side of the sharper band edge (a step face softens the other); the side whose top
+    edge the step model fits better.
+    """
+    if len(boundary) == 1:
+        return next(iter(boundary))
+    if abs(occ_side[-1] - occ_side[1]) > 0.3:
+        return -1 if occ_side[-1] > occ_side[1] else 1
+    if blurs is not None and max(blurs) > LOWER_BLUR_RATIO * min(blurs):
+        return -1 if blurs[0] < blurs[1] else 1
+    return -1 if q_side[-1] >= q_side[1] else 1
+
+
+#: Edge-blur ratio that tells a step face's side (the softer band edge) from the flange's
+LOWER_BLUR_RATIO = 1.25
+
+
+def _stepped_swp(geo: dict, lower: int):
+    """The SWP of a tee seam: the crevice's centre line meets the flange's top edge.
+
+    The web's face is wide (~20 px): the band model's two edges are the crevice's own, and its
+    centre (the edges' midpoint, unbiased by the face being darker than the flange) is the
+    crevice's. Returns (swp, [corner, corner]) or None.
+    """
+    prof, res, o, u, nrm = geo["prof"], geo["res"], geo["o"], geo["u"], geo["nrm"]
+    centre, half = prof.centre, max(prof.width, 0.0) / 2
+    b0, b1, _ = res[lower]
+
+    def on_boundary(offset: float) -> np.ndarray:
+        sig = b0
+        for _ in range(8):
+            tau = float(centre(sig)) + offset
+            sig = b0 + b1 * tau
+        return o + sig * u + tau * nrm
+
+    swp = on_boundary(0.0)
+    corners = [on_boundary(-half), on_boundary(half)]
+    if not np.all(np.isfinite(swp)) or np.linalg.norm(swp - o) > 12:
+        return None
+    return swp, corners
 
 
 def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.ndarray, u_out: np.ndarray) -> float:
@@ -924,13 +1045,46 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     if std < 2.0:
         _fail(det, "blank image (no contrast)", t0)
         return an
+    # A tee's crevice (vision.joint) is a thin line beside the web's face: the thin-line
+    # pass goes first there (a tee's crevice is faint at half resolution and the flange's end
+    # wall, a dark line ending at the crevice, wins); otherwise it is the second chance.
+    first, second = _find_seam, _find_thin_seam
+    if getattr(settings, "joint", "auto") == "tee":
+        first, second = second, first
     t = time.perf_counter()
-    seam, why = _find_seam(grey, settings)
+    seam, why = first(grey, settings)
     tm["seam"] = (time.perf_counter() - t) * 1e3
-    an.seam = seam
-    if seam is None:
-        _fail(det, why, t0)
+    if seam is not None:
+        an = _analyse_seam(an, seam, settings, reference_px, t0)
+        if an.detection.ok:
+            return an
+    if getattr(settings, "joint", "auto") != "tee":
+        # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
+        # misses that the later tests accept: it is a tee's)
+        if seam is None:
+            _fail(det, why, t0)
         return an
+    # Second chance. Taken only when it gives a result: otherwise the first pass's reason stands.
+    t = time.perf_counter()
+    seam2, why2 = second(grey, settings)
+    tm["seam_thin"] = (time.perf_counter() - t) * 1e3
+    if seam2 is not None:
+        an2 = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), seam2, settings, reference_px, t0)
+        if an2.detection.ok or seam is None:
+            return an2
+    if seam is None:
+        an.seam = None
+        _fail(det, why, t0)
+    return an
+
+
+def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference_px, t0: float) -> Analysis:
+    """:func:`analyse` from a found seam on: the seam's ends, the SWP and the EWP."""
+    det = an.detection
+    tm = det.timings_ms
+    grey = an.grey
+    h, w = grey.shape
+    an.seam = seam
     # Canny (paper step 1) on the region around the seam only: the rest of the frame cannot
     # hold the seam's edges or the boundary at its ends
     t = time.perf_counter()
@@ -972,7 +1126,8 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     t = time.perf_counter()
     ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
     tm["ewp"] = (time.perf_counter() - t) * 1e3
-    if end.ok and ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3 and ewp.jog > STEP_JOG_PX:
+    joint = getattr(settings, "joint", "auto")
+    if joint != "tee" and end.ok and ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3 and ewp.jog > STEP_JOG_PX:
         # The joint is the same at both ends: a step seen at the seam's other end (a lap's upper
         # plate, a tee's web) biases the SWP's band centre too, even where the SWP's view hides it
         # (bench: lap-steel EWP jog 1.7-5 px, butt / V joints <= 0.8 px).
@@ -1002,13 +1157,14 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
         det.reason = f"low confidence ({det.confidence:.2f}): {weakest}" + (f"; {end.reason}" if end.reason else "")
     elif end.factors.get(weakest, 1) < 0.8:
         det.reason = f"weakest factor: {weakest}" + (f"; {end.reason}" if end.reason else "")
-    joint = getattr(settings, "joint", "auto")
-    if joint in ("lap", "tee") and det.ok:
-        # The band model finds the centre of crevice + step face, ~1 px off the crevice's centre
-        # (bench: lap-steel 0.4-1.2 px): no result rather than a confidently biased one.
+    if joint == "lap" and det.ok:
+        # The band model finds the centre of crevice + the upper plate's face, ~1 px off the
+        # crevice's centre (bench: lap-steel 0.4-1.2 px), and a crevice | face | plate profile
+        # fit (fit.fit_shoulder_profile) still misses by 1-2 px on 14 of 48 views: no result
+        # rather than a confidently biased one.
         det.ok = False
         det.confidence = min(det.confidence, 0.2)
-        det.reason = (f"{joint} joint: the crevice beside the step face is not located without bias yet "
+        det.reason = ("lap joint: the crevice beside the upper plate's face is not located without bias yet "
                       "(the dark band's centre is ~1 px off); refused")
     tm["total"] = (time.perf_counter() - t0) * 1e3
     return an
