@@ -34,7 +34,8 @@ Confidence (0..1) is the product of independent factors, each 1 when all is well
 - ``corners``: both corners found by the paper's detector (one: 0.85, none: 0.7);
 - ``symmetry``: the two corners straddle the seam centre line at its width;
 - ``saturation``: share of saturated pixels near the SWP (reflective material), 1 - 4x share;
-- ``boundary``: the top edge was found on both sides of the seam (one side only: 0.7);
+- ``boundary``: the top edge was fitted on both sides of the seam (one side only: 0.7; both,
+  though the coarse search saw one: BOUNDARY_COARSE_ONE_SIDE);
 - ``occlusion``: the boundary edge ends at the plate's corners (a plate edge) rather than
   running on over the table (an occluder's silhouette across the seam): 1 down to 0.05. Only
   an edge *on* the boundary line past the corner counts, so an occluder elsewhere (a conduit
@@ -48,17 +49,29 @@ Confidence (0..1) is the product of independent factors, each 1 when all is well
 A detection is ``ok`` when a SWP was located and its confidence reaches ``min_confidence``;
 ``reason`` then names the weakest factor when it is below 0.8, otherwise it is empty.
 
+Tee joints (``vision.joint: tee``): the web's face beside the crevice is much darker than a
+plate, so the crevice's ridge is faint and at half resolution the face itself (a dark band
+~20 px wide) or the flange's end wall wins. The seam is then looked for at full resolution with
+a small structuring element, a lower depth threshold and only among lines well inside the
+convex hull of the bright (plate) areas (:func:`_find_thin_seam`; an end wall lies on the
+hull's outline). The band model's two edges are the crevice's own (the face is wide), and the
+SWP is where the band's centre line meets the flange's top edge (:func:`_stepped_swp`): the
+web's "boundary" is its end edge, which runs up the web (the occlusion test tells which side is
+the flange). In ``auto`` mode the thin-line pass is not run (it costs ~10 ms and found nothing
+else the later tests accept); tee views are then mostly refused ("no workpiece boundary": the
+web's face was taken for the seam).
+
 Known limits (bench/bench_detect.py measures them): in a lap joint seen from the open side the
 dark band is the crevice *plus* the upper plate's face, so its centre lies ~0.5-1 px towards the
-upper plate from the crevice's; a tee joint's web face is a wide dark area rather than a thin
-line and is refused ("no seam"). In ``auto`` mode the ``band`` factor refuses lap views: at
+upper plate from the crevice's. In ``auto`` mode the ``band`` factor refuses lap views: at
 the SWP where the step shows there (the right views), otherwise by the step at the seam's other
 end (the EWP's plate edges, 1.7-5 px apart on lap-steel, <= 0.8 px on butt / V joints); and
 :func:`detect_pair` refuses the other image of a pair in which one image shows a credible step
-(the joint is the workpiece's). Bench: lap-steel 0 of 16 accepted, 0 wrong. With
-``vision.joint`` ``lap`` or ``tee`` every result is refused with a reason: the crevice beside
-the face is not located on its own yet (a crevice | face | plate profile fit is
-:func:`fit.fit_shoulder_profile`, degenerate at 1-2 px widths without priors).
+(the joint is the workpiece's). With ``vision.joint: lap`` every result is refused with a
+reason: at 0.85 px/mm the 1.5 mm crevice and the 1.7 mm (projected) face are each 1.3-1.5 px
+wide, under a blur of 0.6-1 px; a crevice | face | plate profile fit
+(:func:`fit.fit_shoulder_profile`) cannot split them (fitted crevice widths 0.3-2.7 px on the
+bench views, SWPs 1-2 px off on 14 of 48).
 """
 
 from __future__ import annotations
@@ -95,6 +108,10 @@ OCCLUSION_WALK_PX = 320.0
 #: any contrast beside it (False, the first version: it refused clear views whose conduit
 #: passes near the plate's corner; shifted views of occluded-s-curve-steel 44 vs 37 of 64 found).
 LOCAL_OCCLUSION_TEST = True
+#: The ``boundary`` factor when the coarse search found the boundary on one side of the seam
+#: only but the sub-pixel top-edge fits found it on both (0.7 before: S-curve right views sat at
+#: confidence ~0.66, just above min_confidence, with errors <= 0.3 px)
+BOUNDARY_COARSE_ONE_SIDE = 0.95
 #: How far a visible side wall may put the ridge's end beyond the top edge (px).
 WALL_MAX_PX = 15.0
 #: The top-edge (boundary) step fit: samples from TOP_EDGE_IN_PX inside the coarse boundary to
@@ -655,7 +672,9 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         end.factors["fit"] = fit_q
         end.factors["contrast"] = contrast_q
         end.factors["symmetry"] = sym_q
-        end.factors["boundary"] = 1.0 if sides == 2 and len(boundary) == 2 else 0.7
+        # the sub-pixel top-edge fits found the boundary on both sides: a coarse search that saw it
+        # on one side only (bench: every S-curve right view, errors <= 0.3 px) costs little
+        end.factors["boundary"] = (1.0 if len(boundary) == 2 else BOUNDARY_COARSE_ONE_SIDE) if sides == 2 else 0.7
         occ_side = {sd: _boundary_ends_at_plate(grey_f, corners_plain[0 if sd < 0 else 1], bdirs[sd], u) for sd in (-1, 1)}
         occ = min(occ_side.values())
         joint = getattr(settings, "joint", "auto")
