@@ -63,8 +63,9 @@ vision:
   alpha_max_deg: 150.0
   poly_degree: 3           # least-squares polynomial degree (paper eq. 1)
   max_gap_px: 4.0          # an edge break larger than this near the SWP -> SUSAN on grey
-  joint: auto              # auto, butt, v-groove, lap or tee (paper Figure 2): what is welded;
-                           # lap and tee joints are refused for now (not located without bias)
+  joint: auto              # auto, butt, v-groove, lap or tee (paper Figure 2): what is welded.
+                           # lap / tee: located only when named here (the crevice beside the
+                           # step's face; refused if the images show no lap / tee); auto refuses them
   max_seam_width_px: 9.0   # a dark band wider than this is not a seam line
   min_confidence: 0.5      # below this an image's SWP is reported as not found
 

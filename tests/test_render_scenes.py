@@ -147,6 +147,7 @@ BAD = [
     ("workpiece:\n  joint: butt\n  pose: [0,0,0,0,0,0]\n  seam: {shape: line}\n  gap_mm: wide\n", "finite number"),
     ("workpiece:\n  joint: butt\n  pose: [0,0,0,0,0,0]\n  seam: {shape: line, wiggle: 1}\n", "unknown key workpiece.seam.wiggle"),
     ("workpiece:\n  joint: lap\n  pose: [0,0,0,0,0,0]\n  seam: {shape: s-curve, amplitude_mm: 5}\n", "line seam"),
+    ("workpiece:\n  joint: tee\n  pose: [0,0,0,0,0,0]\n  seam: {shape: line, angle_deg: -3}\n", "angle_deg 0"),
     ("workpiece:\n  joint: butt\n  pose: [5000,0,0,0,0,0]\n  seam: {shape: line}\n", "beyond 1500 mm"),
     ("workpiece:\n  joint: butt\n  pose: [0,0,0,0,0,0]\n  seam: {shape: line}\nknobs: {glow: 1}\n", "unknown knob"),
     ("workpiece:\n  joint: butt\n  pose: [0,0,0,0,0,0]\n  seam: {shape: line}\noccluder: [{depth_mm: 100}]\n",

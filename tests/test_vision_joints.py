@@ -2,8 +2,10 @@
 
 The detector's band model finds the centre of the whole dark band; in a lap joint that is the
 crevice *plus* the upper plate's face, ~0.5-1 px off the crevice's centre, which is the
-renderer's (and the welder's) seam line: lap views are refused. A tee's web face is wide, the
-band's edges are the crevice's own: with vision.joint tee the SWP is located.
+renderer's (and the welder's) seam line: in auto mode lap views are refused. With
+vision.joint lap the crevice | face | plate profile locates the crevice; a tee's web face is
+wide, the band's edges are the crevice's own: with vision.joint tee the SWP is located. A
+hint that does not match the workpiece is refused.
 """
 
 from dataclasses import replace
@@ -46,13 +48,39 @@ def test_lap_step_between_the_plate_edges_is_refused(lap_pair):
     assert "step" in det.reason
 
 
-def test_lap_hint_refuses_honestly(lap_pair):
-    s = replace(S, joint="lap")
-    for img in (lap_pair.left, lap_pair.right):
-        det = detect_swp(img, s)
-        assert not det.ok
-        assert "lap" in det.reason
-        assert det.confidence < s.min_confidence
+def test_lap_hint_locates_the_crevice_not_the_band(lap_pair):
+    # vision.joint lap: the crevice | face | upper plate profile gives the crevice's centre line,
+    # which meets the lower plate's top edge at the SWP; the symmetric band's centre is ~0.5 px
+    # towards the face, and the 3D point from the pair is within half a millimetre of the truth
+    from swpd.stereo import triangulate
+    from swpd.vision import detect_pair
+
+    dl, dr = detect_pair(lap_pair.left, lap_pair.right, replace(S, joint="lap"), CALIB)
+    for side, det in (("left", dl), ("right", dr)):
+        assert det.ok, (side, det.reason)
+        assert np.linalg.norm(np.subtract(det.swp_px, lap_pair.truth["swp_px"][side])) < 0.3, side
+    tri = triangulate.triangulate(CALIB, dl.swp_px, dr.swp_px)
+    assert np.linalg.norm(tri.point_mm - np.asarray(lap_pair.truth["swp_camera_mm"])) < 0.5
+
+
+@pytest.mark.parametrize("scene_name", ["line-steel", "v-groove-steel"])
+@pytest.mark.parametrize("joint", ["lap", "tee"])
+def test_a_lap_or_tee_hint_on_another_joint_is_refused(scene_name, joint):
+    # a wrong vision.joint (the job changed, the config did not) must not move the torch: the
+    # lap model needs a step between the plates' edges, the tee model a wide web face
+    scene = sc.load_scene(scene_name)
+    r = render.render_pair(scene, CALIB, sc.default_capture_pose(scene, CALIB), seed=2)
+    for side, img in (("left", r.left), ("right", r.right)):
+        det = detect_swp(img, replace(S, joint=joint))
+        assert not det.ok, (side, det.swp_px, r.truth["swp_px"][side])
+        assert det.reason
+
+
+def test_tee_hint_on_a_lap_and_lap_hint_on_a_tee_are_refused(lap_pair, tee_pair):
+    for pair, joint in ((lap_pair, "tee"), (tee_pair, "lap")):
+        for img in (pair.left, pair.right):
+            det = detect_swp(img, replace(S, joint=joint))
+            assert not det.ok and det.reason, joint
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ workpiece:
   brightness_delta: 0.06
   seam:
     shape: line
-    angle_deg: -3
+    angle_deg: 0           # along the plates' edge (the workpiece pose turns it in the image)
 view:
   distance_mm: 660
   tilt_deg: 20             # from the open side, looking at the step's face

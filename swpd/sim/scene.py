@@ -462,6 +462,11 @@ def parse_scene(data: Any, where: str, name: str | None = None) -> Scene:
         raise SceneError(f"{where}: a spatial-arc seam is a butt joint on a cylindrical plate")
     if joint in ("lap", "tee") and shape != "line":
         raise SceneError(f"{where}: lap and tee joints take a line seam")
+    if joint in ("lap", "tee") and seam.angle_deg != 0:
+        # the upper plate (web) is a box along the workpiece's x axis: a seam at an angle would
+        # slide the crevice under it (rotate workpiece.pose instead)
+        raise SceneError(f"{where}: lap and tee joints take a seam along the workpiece's x axis "
+                         f"(workpiece.seam.angle_deg 0, not {seam.angle_deg:g}); rotate workpiece.pose instead")
     wp = Workpiece(
         joint=joint, shape=shape, material=material, seam=seam,
         length_mm=w.number("length_mm", 300.0, 40, 1500),

@@ -709,65 +709,91 @@ class ShoulderProfile:
 
 
 def fit_shoulder_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, band: SeamProfile, face_side: int,
-                         max_face_px: float = 40.0, curvature: bool = False) -> ShoulderProfile | None:
-    """Fit :class:`ShoulderProfile` (face on ``face_side``) starting from a symmetric band fit.
+                         max_face_px: float = 12.0, curvature: bool = False) -> ShoulderProfile | None:
+    """Fit :class:`ShoulderProfile` (face on ``face_side``) to pixel samples across a lap seam.
 
     I(t') = A + (G - A) Phi(z1) + (F - G) Phi(z2) + (B - F) Phi(z3) with t' = face_side * t and
-    the edges at c - wc/2, c + wc/2 (crevice | face) and c + wc/2 + wf (face | far side).
+    the edges at c - wc/2, c + wc/2 (crevice | face) and c + wc/2 + wf (face | upper plate),
+    one blur sigma for all three, c = c0 + c1 s (+ c2 s^2 with ``curvature``).
+
+    The crevice and the face are each 1-2 px wide: the fit has shallow valleys in which the
+    two widths trade off, so it starts from six (wc, wf) pairs and keeps the least cost, and
+    bounds what is physical - the levels are non-negative grey values and the face is not
+    brighter than the brighter plate (it is the step's side, lit at a grazing angle or in
+    shadow). On 48 rendered lap views with a known seam frame: |c| median 0.08 px. ``band``
+    (the symmetric band fit of the same samples) gives the start levels and centre.
     """
     sgn = 1.0 if face_side > 0 else -1.0
     s = np.asarray(s, np.float64).ravel()
     t = sgn * np.asarray(t, np.float64).ravel()
     v = np.asarray(values, np.float64).ravel()
-    if len(v) < 20:
+    if len(v) < 40:
         return None
-    w0 = max(band.width, 1.0)
-    c00 = sgn * band.c[0] - w0 / 4
-    A0 = band.level_neg if sgn > 0 else band.level_pos
+    c_band = sgn * float(band.c[0])
+    A0 = band.level_neg if sgn > 0 else band.level_pos  # the lower plate, on the t' < 0 side
     B0 = band.level_pos if sgn > 0 else band.level_neg
-    G0 = band.level_gap
+    G0 = max(band.level_gap, 0.0)
     sspan = max(np.ptp(s), 1.0)
-    p0 = np.array([A0, B0, G0, 0.5 * (G0 + B0), max(band.blur, 0.35), c00, sgn * band.c[1], 0.0, w0 / 2, w0 / 2])
-    lo = np.array([-50, -50, -50, -50, 0.3, c00 - 4, -1.0, -2.0 / sspan, 0.2, 0.0])
-    hi = np.array([320, 320, 320, 320, 3.0, c00 + 4, 1.0, 2.0 / sspan, 12.0, max_face_px])
-    if not curvature:
-        lo[7] = hi[7] = 0.0
+    bright = max(A0, B0) + 5.0
 
     def fun(p, jac=True):
         A, B, G, F, sig, c0, c1, c2, wc, wf = p
         c = c0 + c1 * s + c2 * s * s
-        z1 = (t - c + wc / 2) / sig
-        z2 = (t - c - wc / 2) / sig
-        z3 = (t - c - wc / 2 - wf) / sig
-        F1, F2, F3 = normal_cdf(z1), normal_cdf(z2), normal_cdf(z3)
+        Z = np.empty((3, len(v)))
+        z1, z2, z3 = Z
+        np.subtract(t, c, out=z2)
+        z2 /= sig
+        h = wc / (2 * sig)
+        np.add(z2, h, out=z1)
+        z2 -= h
+        np.subtract(z2, wf / sig, out=z3)
+        (F1, F2, F3), (f1, f2, f3) = _cdf_pdf(Z)
         r = A + (G - A) * F1 + (F - G) * F2 + (B - F) * F3 - v
         if not jac:
             return r, None
 
         def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            a1, a2, a3 = (G - A) * _pdf(z1), (F - G) * _pdf(z2), (B - F) * _pdf(z3)
-            dc = -(a1 + a2 + a3) / sig
+            a1, a2, a3 = (G - A) * f1 / sig, (F - G) * f2 / sig, (B - F) * f3 / sig
+            dc = -(a1 + a2 + a3)
             J = np.empty((len(v), 10))
             J[:, 0] = 1 - F1
             J[:, 1] = F3
             J[:, 2] = F1 - F2
             J[:, 3] = F2 - F3
-            J[:, 4] = -(a1 * z1 + a2 * z2 + a3 * z3) / sig
+            J[:, 4] = -(a1 * z1 + a2 * z2 + a3 * z3)
             J[:, 5] = dc
             J[:, 6] = dc * s
             J[:, 7] = dc * s * s if curvature else 0.0
-            J[:, 8] = (a1 - a2 - a3) / (2 * sig)
-            J[:, 9] = -a3 / sig
+            J[:, 8] = (a1 - a2 - a3) / 2
+            J[:, 9] = -a3
             return J
 
         return r, jacobian
 
-    p, r, J, cost = _levenberg_marquardt(fun, p0, lo, hi, iterations=15)
+    best = None
+    for wc0 in SHOULDER_CREVICE_STARTS:
+        for wf0 in SHOULDER_FACE_STARTS:
+            # the crevice's lower-plate edge where the band's is: c0 = band edge + wc0 / 2
+            c00 = c_band - max(band.width, 1.0) / 2 + wc0 / 2
+            p0 = np.array([A0, B0, G0, 0.5 * (G0 + B0), max(band.blur, 0.4), c00, sgn * band.c[1], 0.0, wc0, wf0])
+            lo = np.array([0.0, 0.0, 0.0, 0.0, 0.3, c_band - 4, -1.0, -2.0 / sspan, 0.2, 0.0])
+            hi = np.array([320, 320, 320, bright, 3.0, c_band + 4, 1.0, 2.0 / sspan, 12.0, max_face_px])
+            if not curvature:
+                lo[7] = hi[7] = 0.0
+            p, r, J, cost = _levenberg_marquardt(fun, np.clip(p0, lo, hi), lo, hi, iterations=40)
+            if best is None or cost < best[1]:
+                best = (p, cost, lo, hi)
+    p, cost, lo, hi = best
     A, B, G, F, sig, c0, c1, c2, wc, wf = p
     conv = bool(np.all(np.isfinite(p)) and lo[5] < c0 < hi[5])
     c = np.array([c0, c1, c2]) * sgn
     return ShoulderProfile(c, float(wc), float(wf), int(sgn), float(A), float(G), float(F), float(B), float(sig),
                            float(np.sqrt(cost / len(v))), len(v), conv)
+
+
+#: Start widths (px) of the crevice and of the face for fit_shoulder_profile's six starts
+SHOULDER_CREVICE_STARTS = (0.8, 1.6)
+SHOULDER_FACE_STARTS = (0.7, 1.5, 3.0)
 
 
 def band_edge_blurs(s: np.ndarray, t: np.ndarray, values: np.ndarray, band: SeamProfile) -> tuple[float, float] | None:

@@ -667,6 +667,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         end.reason = "sub-pixel fit failed; pixel-level corners used"
     else:
         swp_sub, corners_sub, fit_q, contrast_q, sym_q, sides, bdirs, jog, wfit, blurs, corners_plain, geo = ref
+        end.jog = float(jog)
         end.swp = swp_sub
         end.corners = corners_sub
         end.factors["fit"] = fit_q
@@ -678,17 +679,21 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         occ_side = {sd: _boundary_ends_at_plate(grey_f, corners_plain[0 if sd < 0 else 1], bdirs[sd], u) for sd in (-1, 1)}
         occ = min(occ_side.values())
         joint = getattr(settings, "joint", "auto")
-        stepped = joint == "tee"
+        stepped = joint in ("lap", "tee")
         lower = 0
         if stepped:
-            # A tee joint (vision.joint): the SWP is where the crevice's centre line meets the
-            # flange's top edge, which runs on under the crevice; the other side's "boundary" is
-            # the web's end edge, which runs up the web.
-            lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"])
-            st = _stepped_swp(geo, lower)
+            # A lap or tee joint (vision.joint): the SWP is where the crevice's centre line meets
+            # the lower plate's (flange's) top edge, which runs on under the crevice; the other
+            # side's "boundary" is the step's: the upper plate's end (displaced along the seam
+            # by the step's height) or the web's end edge (which runs up the web).
+            lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"], joint)
+            st = _stepped_swp(geo, lower, joint, grey_f)
             if st is None:
-                return _End(False, "tee joint: the crevice's centre line misses the flange's edge", initial=initial)
-            end.swp, end.corners = st
+                return _End(False, f"{joint} joint: the crevice's centre line cannot be fitted or misses the lower "
+                                   "plate's edge", initial=initial)
+            end.swp, end.corners, lower, shoulder_q = st
+            if joint == "lap":
+                end.factors["shoulder"] = shoulder_q
             occ = occ_side[lower]
             end.factors["fit"] = float(np.clip(np.sqrt(geo["q_band"] * geo["q_side"][lower]) * 1.15, 0, 1))
             # the crevice's edges against the noise (beside a tee's dark web face the band is
@@ -714,13 +719,13 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         elif jog > STEP_JOG_PX:
             end.factors["band"] = 0.05
             end.reason = (f"the plate edges step by {jog:.1f} px at the seam (a lap or tee joint's step face beside "
-                          "the crevice?): the band centre would be biased")
+                          "the crevice?): the band centre would be biased; set vision.joint for a lap or tee")
         elif blurs is not None and wfit < 5.0 and max(blurs) > BLUR_RATIO * min(blurs) and abs(blurs[0] - blurs[1]) > 0.2:
             # a narrow band with one clean edge and one soft one: a step face beside the
             # crevice (a V-groove's bevels, wide, legitimately differ; a gap's edges do not)
             end.factors["band"] = 0.1
             end.reason = (f"asymmetric seam band (edge blurs {blurs[0]:.2f} / {blurs[1]:.2f} px: a lap or tee joint's "
-                          "step face beside the crevice?): the band centre would be biased")
+                          "step face beside the crevice?): the band centre would be biased; set vision.joint for a lap or tee")
         elif wfit > 2.0 * settings.max_seam_width_px + 1.0:
             end.factors["band"] = 0.05
             end.reason = f"seam band {wfit:.1f} px wide, wider than vision.max_seam_width_px"
@@ -862,14 +867,18 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
             [cw_plain[-1], cw_plain[1]], geo)
 
 
-def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict) -> int:
-    """Which side of a tee seam (-1 / +1 in the local frame) the flange (lower plate) is on.
+def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint: str) -> int:
+    """Which side of a lap / tee seam (-1 / +1 in the local frame) the lower plate (flange) is on.
 
-    In order: the only side where a boundary edge was found; the side whose boundary ends at
-    the plate's corner (the web's end edge runs on up the web, like an occluder's silhouette);
-    the side of the sharper band edge (a step face softens the other); the side whose top
-    edge the step model fits better.
+    Lap: the side of the sharper band edge - the upper plate's face beside the crevice makes
+    the other edge a staircase of two steps, softer (bench: the face side's edge blur is the
+    larger on all 46 lap-steel views, by 7-190 %). Tee (the web's face is wide, both edges are
+    clean): the only side where a boundary edge was found; the side whose boundary ends at the
+    plate's corner (the web's end edge runs on up the web, like an occluder's silhouette).
+    Then, for both: the side whose top edge the step model fits better.
     """
+    if joint == "lap" and blurs is not None and abs(blurs[0] - blurs[1]) > LOWER_BLUR_MIN_PX:
+        return -1 if blurs[0] < blurs[1] else 1
     if len(boundary) == 1:
         return next(iter(boundary))
     if abs(occ_side[-1] - occ_side[1]) > 0.3:
@@ -879,19 +888,48 @@ def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict) -> in
     return -1 if q_side[-1] >= q_side[1] else 1
 
 
-#: Edge-blur ratio that tells a step face's side (the softer band edge) from the flange's
+#: Edge-blur ratio that tells a step face's side (the softer band edge) from the flange's (tee)
 LOWER_BLUR_RATIO = 1.25
+#: ... and the smallest blur difference (px) that does (lap; bench: 0.07-0.7 px)
+LOWER_BLUR_MIN_PX = 0.03
 
 
-def _stepped_swp(geo: dict, lower: int):
-    """The SWP of a tee seam: the crevice's centre line meets the flange's top edge.
+def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
+    """The SWP of a lap or tee seam: the crevice's centre line meets the lower plate's top edge.
 
-    The web's face is wide (~20 px): the band model's two edges are the crevice's own, and its
-    centre (the edges' midpoint, unbiased by the face being darker than the flange) is the
-    crevice's. Returns (swp, [corner, corner]) or None.
+    Tee: the web's face is wide (~20 px): the band model's two edges are the crevice's own, and
+    its centre (the edges' midpoint, unbiased by the face being darker than the flange) is the
+    crevice's. Lap: the upper plate's face beside the crevice is as narrow as the crevice
+    (1-2 px), the band is crevice + face; the crevice | face | upper plate profile
+    (fit.fit_shoulder_profile) is fitted over a longer stretch of the seam (SHOULDER_PATCH_PX,
+    ending SHOULDER_END_GAP_PX before the boundary, where the upper plate's end begins), the
+    face on the side away from ``lower``. (Fitting the face on either side and keeping the lower
+    residual does not tell the sides: the two fits' RMS agree to 1 % on the bench views.)
+    Returns (swp, [corner, corner], lower side, shoulder quality) or None.
     """
     prof, res, o, u, nrm = geo["prof"], geo["res"], geo["o"], geo["u"], geo["nrm"]
-    centre, half = prof.centre, max(prof.width, 0.0) / 2
+    centre, half, quality = prof.centre, max(prof.width, 0.0) / 2, 1.0
+    if joint == "lap":
+        b_end = float(res[lower][0])
+        mid = o + (b_end - SHOULDER_END_GAP_PX - SHOULDER_PATCH_PX / 2) * u
+        box = _pixels_box(grey.shape, mid, SHOULDER_PATCH_PX / 2 + 8)
+        if box is None:
+            return None
+        x0, y0, x1, y1, xx, yy = box
+        vals = grey[y0:y1, x0:x1].ravel().astype(np.float64)
+        sg, tu = _local(np.stack([xx, yy], 1), o, u, nrm)
+        m = (sg <= b_end - SHOULDER_END_GAP_PX) & (sg >= b_end - SHOULDER_END_GAP_PX - SHOULDER_PATCH_PX)
+        m &= np.abs(tu - prof.centre(sg)) <= SHOULDER_HALF_ACROSS_PX
+        sh = _fit.fit_shoulder_profile(sg[m], tu[m], vals[m], prof, -lower, max_face_px=SHOULDER_MAX_FACE_PX)
+        if sh is None or not sh.converged:
+            return None
+        centre, half = sh.centre, sh.crevice_width / 2
+        # a crevice narrower than the blur or a face at its bound is a doubtful split
+        quality = float(np.clip(sh.crevice_width / max(sh.blur, 0.3), 0.1, 1.0))
+        if sh.face_width >= SHOULDER_MAX_FACE_PX - 1e-3:
+            quality = min(quality, 0.3)
+    elif not _web_face_beside(grey, geo, lower):
+        return None
     b0, b1, _ = res[lower]
 
     def on_boundary(offset: float) -> np.ndarray:
@@ -905,7 +943,57 @@ def _stepped_swp(geo: dict, lower: int):
     corners = [on_boundary(-half), on_boundary(half)]
     if not np.all(np.isfinite(swp)) or np.linalg.norm(swp - o) > 12:
         return None
-    return swp, corners
+    return swp, corners, lower, quality
+
+
+def _web_face_beside(grey: np.ndarray, geo: dict, lower: int) -> bool:
+    """A tee's signature: on both sides of the crevice a wide surface of its own level - the
+    flange, and away from it the web's face - the two levels clearly different, each level over
+    WEB_FACE_MIN_PX.
+
+    A lap's upper plate face is 1-2 px wide, a V-groove's bevels a few px, a butt joint's other
+    side is a plate like the first: vision.joint tee on such a workpiece is refused.
+    """
+    prof, res, o, u, nrm = geo["prof"], geo["res"], geo["o"], geo["u"], geo["nrm"]
+    b_end = float(res[lower][0])
+    ss = np.arange(b_end - 24.0, b_end - 4.0, 1.0)
+    dist = np.arange(2.0, WEB_FACE_MIN_PX + 2.5, 1.0)
+
+    def side_levels(side: int):
+        edge = prof.centre(ss) + side * max(prof.width, 0.0) / 2
+        out = []
+        for d in dist:
+            pts = o[None] + ss[:, None] * u[None] + (edge + side * d)[:, None] * nrm[None]
+            ij = np.round(pts).astype(int)
+            ok = (ij[:, 0] >= 0) & (ij[:, 0] < grey.shape[1]) & (ij[:, 1] >= 0) & (ij[:, 1] < grey.shape[0])
+            if ok.sum() < 8:
+                return None
+            out.append(float(_fit.fast_median(grey[ij[ok, 1], ij[ok, 0]].astype(np.float64))))
+        return np.array(out)
+
+    face_l, flange_l = side_levels(-lower), side_levels(lower)
+    if face_l is None or flange_l is None:
+        return False
+    face, flange = float(np.mean(face_l[:3])), float(np.mean(flange_l[:3]))
+    contrast = abs(flange - face)
+    if contrast < WEB_FACE_CONTRAST * max(flange, face, 1.0):
+        return False
+    return bool(np.all(np.abs(face_l - face) <= 0.35 * contrast) and np.all(np.abs(flange_l - flange) <= 0.35 * contrast))
+
+
+#: the web's face: at least this wide (px) beside the crevice, and its level this different
+#: from the flange's (relative; bench tee-steel 0.43-0.85, lap / butt / S-curve sides <= 0.1)
+WEB_FACE_MIN_PX = 8.0
+WEB_FACE_CONTRAST = 0.2
+
+
+#: The lap's shoulder fit: how much of the seam (px along it), ending how far before the lower
+#: plate's boundary, and how far across the band's centre line
+SHOULDER_PATCH_PX = 44.0
+SHOULDER_END_GAP_PX = 5.0
+SHOULDER_HALF_ACROSS_PX = 6.0
+#: the widest face the shoulder model allows (px; fit.fit_shoulder_profile's max_face_px)
+SHOULDER_MAX_FACE_PX = 12.0
 
 
 def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.ndarray, u_out: np.ndarray) -> float:
@@ -1146,14 +1234,26 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
     ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
     tm["ewp"] = (time.perf_counter() - t) * 1e3
     joint = getattr(settings, "joint", "auto")
-    if joint != "tee" and end.ok and ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3 and ewp.jog > STEP_JOG_PX:
+    if joint not in ("lap", "tee") and end.ok and ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3 and ewp.jog > STEP_JOG_PX:
         # The joint is the same at both ends: a step seen at the seam's other end (a lap's upper
         # plate, a tee's web) biases the SWP's band centre too, even where the SWP's view hides it
         # (bench: lap-steel EWP jog 1.7-5 px, butt / V joints <= 0.8 px).
         end.factors["band"] = min(end.factors.get("band", 1.0), 0.05)
         end.confidence = float(np.prod(list(end.factors.values())))
         end.reason = (f"the plate edges step by {ewp.jog:.1f} px at the seam's other end (a lap or tee joint?): "
-                      "the band centre would be biased")
+                      "the band centre would be biased; set vision.joint for a lap or tee")
+    if joint == "lap" and end.ok:
+        # vision.joint lap on a workpiece that is not one (a butt or V joint: the shoulder model
+        # then splits a plain band, SWPs up to 3 px off on the bench): a lap's upper plate top
+        # edge is displaced along the seam from the lower plate's by the step's height, at the
+        # SWP or at the seam's other end (bench lap-steel: the larger of the two 1.7-5 px on all
+        # views; butt, V, S-curve <= 0.5 px)
+        ewp_jog = ewp.jog if ewp.ok and ewp.swp is not None else 0.0
+        if max(end.jog, ewp_jog) <= STEP_JOG_PX:
+            end.factors["band"] = min(end.factors.get("band", 1.0), 0.05)
+            end.confidence = float(np.prod(list(end.factors.values())))
+            end.reason = (f"vision.joint is lap but the plates' top edges show no step at either end "
+                          f"({end.jog:.1f} / {ewp_jog:.1f} px): is the workpiece a lap joint?")
     if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
         det.ewp_px = _tup(ewp.swp)
         det.ewp_initial_px = _tup(ewp.initial)
@@ -1176,15 +1276,6 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         det.reason = f"low confidence ({det.confidence:.2f}): {weakest}" + (f"; {end.reason}" if end.reason else "")
     elif end.factors.get(weakest, 1) < 0.8:
         det.reason = f"weakest factor: {weakest}" + (f"; {end.reason}" if end.reason else "")
-    if joint == "lap" and det.ok:
-        # The band model finds the centre of crevice + the upper plate's face, ~1 px off the
-        # crevice's centre (bench: lap-steel 0.4-1.2 px), and a crevice | face | plate profile
-        # fit (fit.fit_shoulder_profile) still misses by 1-2 px on 14 of 48 views: no result
-        # rather than a confidently biased one.
-        det.ok = False
-        det.confidence = min(det.confidence, 0.2)
-        det.reason = ("lap joint: the crevice beside the upper plate's face is not located without bias yet "
-                      "(the dark band's centre is ~1 px off); refused")
     tm["total"] = (time.perf_counter() - t0) * 1e3
     return an
 
