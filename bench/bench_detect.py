@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     _report(rows)
     if auto_rows:
         print()
-        print("Lap and tee scenes above ran with vision.joint set to the scene's joint (lap refuses, tee is located); "
+        print("Lap and tee scenes above ran with vision.joint set to the scene's joint (the crevice located beside the step face); "
               "the same images with vision.joint auto:")
         for joint in sorted({r[0] for r in auto_rows}):
             rs = [r for r in auto_rows if r[0] == joint]

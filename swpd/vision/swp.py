@@ -234,6 +234,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
         return None, "no seam: no dark line in the image"
     nz = nz.reshape(-1, 2)
     mx, my = nz[:, 0].astype(np.intp), nz[:, 1].astype(np.intp)
+    mx_px, my_px = mx, my  # (mx, my are reused for the components' centroids below)
     # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only
     rf = ridge.astype(np.float32)
     hh, ww = rf.shape
@@ -347,9 +348,22 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
         return None, "no seam: the dark line cannot be fitted"
     s, _ = curve.to_frame(pts[curve.inliers])
     s_lo, s_hi = float(_fit.fast_quantile(s, 0.3)), float(_fit.fast_quantile(s, 99.7))
-    # (The seam's ends are not extended through the junction zones cut above: an extension
-    # through the full mask's pixels on the curve was measured - S-curve p95 0.21 -> 0.28 px -
-    # and the local end fits of _end_curve find the ends as well.)
+    # The first pass does not extend the seam's ends through the junction zones cut above: an
+    # extension through the full mask's pixels on the curve was measured - S-curve p95 0.21 ->
+    # 0.28 px - and the local end fits of _end_curve find the ends as well. The thin-line pass
+    # does: a tee's faint crevice breaks into pieces, the longest of which may stop short of the
+    # plate's end (bench: 12-60 px short on 2 of 48 views).
+    if scale == 1:
+        on_mask = np.stack([mx_px, my_px], axis=1).astype(np.float64)
+        s_lo = _extend_end(curve, s_lo, on_mask, -1)
+        s_hi = _extend_end(curve, s_hi, on_mask, +1)
+        # the seam's points become the mask's pixels on the curve between the new ends (the
+        # local end fits of _end_curve work from the points)
+        es, et = curve.to_frame(on_mask)
+        keep = (np.abs(et - curve.t_at(es)) <= 1.5) & (es >= s_lo - 0.5) & (es <= s_hi + 0.5)
+        if keep.sum() > len(pts):
+            pts = on_mask[keep]
+            wts = ridge[my_px[keep], mx_px[keep]].astype(np.float64)
     length_px = max(s_hi - s_lo, 1.0)
     # half-resolution mask pixels each stand for 4; the pyrDown blur widens the mask ~2 px
     hw = float(scale * scale * curve.inliers.sum() / length_px / 2) - scale / 2
@@ -377,6 +391,21 @@ def _inside_workpiece(grey: np.ndarray, xs: np.ndarray, ys: np.ndarray, margin_p
     hx = np.clip((xs / 2).astype(int), 0, half.shape[1] - 1)
     hy = np.clip((ys / 2).astype(int), 0, half.shape[0] - 1)
     return (dist[hy, hx] * 2 > margin_px).astype(np.float64)
+
+
+def _extend_end(curve: _fit.Curve, s_end: float, pts: np.ndarray, sign: int, tol: float = 1.5, step: float = 4.0) -> float:
+    """Move a seam end (sign +1: the high-s end) along the curve through the ridge-mask pixels
+    ``pts`` that lie on it (within ``tol`` px) and follow each other without a gap over ``step`` px."""
+    es, et = curve.to_frame(pts)
+    near = np.abs(et - curve.t_at(es)) <= tol
+    beyond = np.sort((es[near] - s_end) * sign)
+    beyond = beyond[beyond > 0]
+    if not len(beyond):
+        return s_end
+    steps = np.diff(np.concatenate([[0.0], beyond]))
+    stop = np.flatnonzero(steps > step)
+    reach = beyond[stop[0] - 1] if len(stop) and stop[0] > 0 else (0.0 if len(stop) else beyond[-1])
+    return float(s_end + sign * reach)
 
 
 def _end_curve(seam: _Seam, at_hi: bool, degree: int = 2, length: float = 70.0):
