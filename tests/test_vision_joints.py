@@ -2,10 +2,10 @@
 
 The detector's band model finds the centre of the whole dark band; in a lap joint that is the
 crevice *plus* the upper plate's face, ~0.5-1 px off the crevice's centre, which is the
-renderer's (and the welder's) seam line: in auto mode lap views are refused. With
-vision.joint lap the crevice | face | plate profile locates the crevice; a tee's web face is
-wide, the band's edges are the crevice's own: with vision.joint tee the SWP is located. A
-hint that does not match the workpiece is refused.
+renderer's (and the welder's) seam line: read as a butt joint lap views are refused. As a lap
+(vision.joint lap, or auto mode when the images show the step) the crevice | face | plate
+profile locates the crevice; a tee's web face is wide, the band's edges are the crevice's own:
+as a tee the SWP is located. A hint that does not match the workpiece is refused.
 """
 
 from dataclasses import replace
@@ -40,12 +40,20 @@ def test_lap_in_auto_mode_is_refused_or_right(lap_pair):
             assert det.reason
 
 
-def test_lap_step_between_the_plate_edges_is_refused(lap_pair):
+def test_lap_step_between_the_plate_edges_is_refused_as_a_butt_joint(lap_pair):
     # from the default pose the right camera sees the upper plate's top edge ~1.7 px along the
-    # seam from the lower plate's: the symmetric band result there was 0.97 px off
-    det = detect_swp(lap_pair.right, S)
+    # seam from the lower plate's: read as a butt joint (vision.joint butt) the symmetric band
+    # result there was 0.97 px off, and it is refused
+    det = detect_swp(lap_pair.right, replace(S, joint="butt"))
     assert not det.ok
     assert "step" in det.reason
+
+
+def test_auto_mode_finds_a_lap_by_its_step(lap_pair):
+    det = detect_swp(lap_pair.right, S)
+    assert det.ok, det.reason
+    assert det.joint == "lap" and "lap joint" in det.reason
+    assert np.linalg.norm(np.subtract(det.swp_px, lap_pair.truth["swp_px"]["right"])) < 0.3
 
 
 def test_lap_hint_locates_the_crevice_not_the_band(lap_pair):
@@ -142,18 +150,22 @@ def test_max_seam_width_setting_is_used():
         assert det.reason
 
 
-def test_step_at_the_other_end_refuses_a_view_where_the_swp_step_does_not_show():
+def test_step_at_the_other_end_tells_a_lap_where_the_swp_step_does_not_show():
     # a jittered view (bench case 3): at the SWP the left image shows no step from its angle
-    # and its band centre is ~0.5 px off the crevice; the seam's other end (EWP) shows the step
+    # and its band centre is ~0.5 px off the crevice; the seam's other end (EWP) shows the step:
+    # as a butt joint it is refused, in auto mode it is analysed as the lap it is
     from swpd.geometry import Pose
 
     scene = sc.load_scene("lap-steel")
     pose = Pose(1015.0584885988807, -114.03678750067547, 317.6633653372552, -173.58959857867424,
                 -19.174242325423158, 92.13248665818425)
     r = render.render_pair(scene, CALIB, pose, seed=3, knobs={"noise_sigma": 3.0, "blur_sigma": 0.867106841747944})
-    det = detect_swp(r.left, S)
+    det = detect_swp(r.left, replace(S, joint="butt"))
     assert not det.ok
     assert "other end" in det.reason
+    det = detect_swp(r.left, S)
+    assert det.ok and det.joint == "lap", det.reason
+    assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["left"])) < 0.4
 
 
 def test_pair_vetoes_the_other_image_of_a_stepped_seam(monkeypatch):
@@ -173,12 +185,36 @@ def test_pair_vetoes_the_other_image_of_a_stepped_seam(monkeypatch):
             assert "right image" in dl.reason
 
 
-def test_lap_default_pair_is_refused(lap_pair):
+def test_lap_default_pair_in_auto_mode_is_found_as_a_lap(lap_pair):
     from swpd.vision import detect_pair
 
     dl, dr = detect_pair(lap_pair.left, lap_pair.right, S, CALIB)
-    assert not dl.ok and dl.reason
-    assert not dr.ok and dr.reason
+    for side, det in (("left", dl), ("right", dr)):
+        assert det.ok and det.joint == "lap", (side, det.reason)
+        assert np.linalg.norm(np.subtract(det.swp_px, lap_pair.truth["swp_px"][side])) < 0.3
+
+
+def test_pair_analyses_both_images_as_the_joint_one_of_them_shows(monkeypatch):
+    # auto mode: the left image found as a lap, the right as a butt joint (its view hides the
+    # step): the right one is analysed again as a lap
+    from swpd.vision import swp as vswp
+
+    calls = []
+    real = vswp.analyse
+
+    def fake(img, settings, ref=None):
+        calls.append(settings.joint)
+        if settings.joint == "lap":
+            return vswp.Analysis(vswp.ImageDetection(swp_px=(1.0, 2.0), ok=True, confidence=0.9, joint="lap"))
+        if img == "left":
+            return vswp.Analysis(vswp.ImageDetection(swp_px=(1.0, 2.0), ok=True, confidence=0.9, joint="lap"))
+        return vswp.Analysis(vswp.ImageDetection(swp_px=(5.0, 2.0), ok=True, confidence=0.9))
+
+    monkeypatch.setattr(vswp, "analyse", fake)
+    dl, dr = vswp.detect_pair("left", "right", S)
+    assert calls == ["auto", "auto", "lap"]
+    assert dr.joint == "lap" and dr.swp_px == (1.0, 2.0)
+    assert real is not fake
 
 
 def test_pair_veto_leaves_butt_pairs_alone():

@@ -77,7 +77,7 @@ bench views, SWPs 1-2 px off on 14 of 48).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -139,6 +139,7 @@ class ImageDetection:
     factors: dict = field(default_factory=dict)
     ewp_initial_px: tuple[float, float] | None = None
     pixel_swp_px: tuple[float, float] | None = None  # the paper's pixel-level corner midpoint
+    joint: str = ""  # in auto mode, the joint the images showed when it was not a butt / V one ("lap", "tee")
 
     def to_json(self) -> dict:
         """The per-image object of the DESIGN.md ``swpd detect`` contract."""
@@ -384,13 +385,15 @@ def _inside_workpiece(grey: np.ndarray, xs: np.ndarray, ys: np.ndarray, margin_p
     keep = np.flatnonzero(areas >= max(50, 0.02 * areas[1:].max()))
     keep = keep[keep > 0]
     pts = cv2.findNonZero(np.isin(labels, keep).astype(np.uint8))
+    if pts is None or len(pts) < 3:
+        return None
     hull = cv2.convexHull(pts)
     mask = np.zeros_like(half)
     cv2.fillConvexPoly(mask, hull, 1)
     dist = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
     hx = np.clip((xs / 2).astype(int), 0, half.shape[1] - 1)
     hy = np.clip((ys / 2).astype(int), 0, half.shape[0] - 1)
-    return (dist[hy, hx] * 2 > margin_px).astype(np.float64)
+    return (dist[hy, hx] > margin_px / 2).astype(np.float64)  # (half-resolution distances)
 
 
 def _extend_end(curve: _fit.Curve, s_end: float, pts: np.ndarray, sign: int, tol: float = 1.5, step: float = 4.0) -> float:
@@ -1181,6 +1184,34 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     if std < 2.0:
         _fail(det, "blank image (no contrast)", t0)
         return an
+    joint = getattr(settings, "joint", "auto")
+    an = _analyse_joint(an, settings, reference_px, t0)
+    if joint != "auto" or an.detection.ok or an.detection.closed:
+        return an
+    # auto: the images tell the joint. A stepped band (the band factor refused it: the plates'
+    # top edges step at an end, or one band edge is soft) is looked at as a lap; no seam or no
+    # boundary found (a tee's web face taken for the seam, its crevice too faint) as a tee. The
+    # lap and tee analyses check their own signature (a step at either end; a wide web face),
+    # so a butt or V joint refused for other reasons is not turned into one.
+    d = an.detection
+    alt = "lap" if d.factors.get("band", 1.0) < 0.5 else ("tee" if d.swp_px is None else "")
+    if not alt:
+        return an
+    an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey), replace(settings, joint=alt),
+                            reference_px, t0)
+    if not an_alt.detection.ok:
+        return an
+    an_alt.detection.joint = alt
+    sign = "a step between the plates' top edges" if alt == "lap" else "a wide web face beside the crevice"
+    note = f"analysed as a {alt} joint ({sign})"
+    an_alt.detection.reason = note + (f"; {an_alt.detection.reason}" if an_alt.detection.reason else "")
+    return an_alt
+
+
+def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: float) -> Analysis:
+    """:func:`analyse` for the configured joint: the seam (one or two passes), then its ends."""
+    det, grey = an.detection, an.grey
+    tm = det.timings_ms
     # A tee's crevice (vision.joint) is a thin line beside the web's face: the thin-line
     # pass goes first there (a tee's crevice is faint at half resolution and the flange's end
     # wall, a dark line ending at the crevice, wins); otherwise it is the second chance.
@@ -1283,14 +1314,16 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
             end.confidence = float(np.prod(list(end.factors.values())))
             end.reason = (f"vision.joint is lap but the plates' top edges show no step at either end "
                           f"({end.jog:.1f} / {ewp_jog:.1f} px): is the workpiece a lap joint?")
-    if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
-        det.ewp_px = _tup(ewp.swp)
-        det.ewp_initial_px = _tup(ewp.initial)
     if not end.ok:
+        # (no EWP either: a seam whose SWP end is not found may not be the seam - a tee's web
+        # face taken for it reported an "EWP" 330 px off)
         if end.initial is not None:
             det.initial_px = _tup(end.initial)
         _fail(det, end.reason, t0)
         return an
+    if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
+        det.ewp_px = _tup(ewp.swp)
+        det.ewp_initial_px = _tup(ewp.initial)
     det.swp_px = _tup(end.swp)
     det.initial_px = _tup(end.initial)
     det.corners_px = [_tup(c) for c in end.corners]
@@ -1391,6 +1424,19 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings, c
     """
     an_l = analyse(left, settings)
     an_r = analyse(right, settings)
+    dl, dr = an_l.detection, an_r.detection
+    # auto mode: one workpiece, one joint. When one image was found as a lap or tee and the other
+    # as a butt joint (its view hides the step), the other is analysed as that joint too - and
+    # refused if it is not found so: its butt result would be the biased band centre.
+    for this, other_an, img in ((dl, an_r, right), (dr, an_l, left)):
+        other = other_an.detection
+        if this.ok and this.joint and other.ok and other.joint != this.joint:
+            redo = analyse(img, replace(settings, joint=this.joint))
+            redo.detection.joint = this.joint
+            other_an.detection = redo.detection
+            if not redo.detection.ok:
+                redo.detection.reason = (f"the other image shows a {this.joint} joint; this one is not found as one"
+                                         + (f" ({redo.detection.reason})" if redo.detection.reason else ""))
     dl, dr = an_l.detection, an_r.detection
     # The joint is the workpiece's, not the view's: a stepped (lap / tee) band seen in one image
     # condemns the other image's result too - from its angle the step may not show, but its
