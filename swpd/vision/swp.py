@@ -44,34 +44,46 @@ Confidence (0..1) is the product of independent factors, each 1 when all is well
   offset along it by more than STEP_JOG_PX (a lap's upper plate or a tee's web stands above
   the lower plate) at the SWP or at the seam's other end (the EWP), 0.1 when a narrow band has one clean and one soft edge (a step face beside
   the crevice), 0.05 when the band is wider than 2 x ``max_seam_width_px``; these are bands
-  whose centre is not the seam's, refused rather than reported biased.
+  whose centre is not the seam's, refused rather than reported biased (as a butt / V joint;
+  see lap and tee below). As a lap the band factor is 0.05 when no step shows at either end;
+- ``shoulder`` (lap): the crevice's fitted width over the blur (a crevice narrower than the
+  blur is a doubtful split of crevice and face), 0.1..1, 0.3 when the face hits its bound.
 
 A detection is ``ok`` when a SWP was located and its confidence reaches ``min_confidence``;
 ``reason`` then names the weakest factor when it is below 0.8, otherwise it is empty.
 
-Tee joints (``vision.joint: tee``): the web's face beside the crevice is much darker than a
-plate, so the crevice's ridge is faint and at half resolution the face itself (a dark band
-~20 px wide) or the flange's end wall wins. The seam is then looked for at full resolution with
-a small structuring element, a lower depth threshold and only among lines well inside the
-convex hull of the bright (plate) areas (:func:`_find_thin_seam`; an end wall lies on the
-hull's outline). The band model's two edges are the crevice's own (the face is wide), and the
-SWP is where the band's centre line meets the flange's top edge (:func:`_stepped_swp`): the
-web's "boundary" is its end edge, which runs up the web (the occlusion test tells which side is
-the flange). In ``auto`` mode the thin-line pass is not run (it costs ~10 ms and found nothing
-else the later tests accept); tee views are then mostly refused ("no workpiece boundary": the
-web's face was taken for the seam).
+Lap and tee joints (paper Figure 2, types L and T). The SWP of both is where the crevice's
+centre line meets the lower plate's (the flange's) top edge, which runs on under the crevice;
+the other side's "boundary" belongs to the step (the upper plate's end, displaced along the
+seam by the step's height; the web's end edge, which runs up the web) and is not used
+(:func:`_stepped_swp`).
 
-Known limits (bench/bench_detect.py measures them): in a lap joint seen from the open side the
-dark band is the crevice *plus* the upper plate's face, so its centre lies ~0.5-1 px towards the
-upper plate from the crevice's. In ``auto`` mode the ``band`` factor refuses lap views: at
-the SWP where the step shows there (the right views), otherwise by the step at the seam's other
-end (the EWP's plate edges, 1.7-5 px apart on lap-steel, <= 0.8 px on butt / V joints); and
-:func:`detect_pair` refuses the other image of a pair in which one image shows a credible step
-(the joint is the workpiece's). With ``vision.joint: lap`` every result is refused with a
-reason: at 0.85 px/mm the 1.5 mm crevice and the 1.7 mm (projected) face are each 1.3-1.5 px
-wide, under a blur of 0.6-1 px; a crevice | face | plate profile fit
-(:func:`fit.fit_shoulder_profile`) cannot split them (fitted crevice widths 0.3-2.7 px on the
-bench views, SWPs 1-2 px off on 14 of 48).
+- Lap: the upper plate's face beside the crevice is as narrow as the crevice (1.5-2 px each
+  at 660 mm), so the dark band is crevice + face and its centre lies ~0.5 px towards the
+  face. A crevice | face | upper plate profile (:func:`fit.fit_shoulder_profile`, six starts,
+  grey levels bounded to what is physical) is fitted over 44 px of the seam ending before
+  the boundary; the lower plate is on the side of the band's sharper edge (the face makes
+  the other a two-step staircase). The joint must show itself: the plates' top edges step
+  by more than STEP_JOG_PX at the SWP or at the seam's other end, else the lap is refused.
+- Tee: the web's face is wide (~20 px) and much darker than the flange here, so the
+  crevice's ridge (its depth below the darker side) is faint, at half resolution the face
+  itself or the flange's end wall is taken for the seam. :func:`_find_thin_seam` looks at
+  full resolution with a small structuring element, a lower depth threshold, only among
+  lines well inside the convex hull of the bright (plate) areas (an end wall lies on the
+  hull's outline), and extends the line's ends through the ridge mask. The band model's two
+  edges are then the crevice's own. The joint must show itself: a wide surface of its own
+  level on both sides of the crevice (flange, web face), clearly different
+  (:func:`_web_face_beside`), else the tee is refused.
+
+``vision.joint``: ``lap`` / ``tee`` analyse as that joint only; ``butt`` / ``v-groove`` never
+try them (a stepped band is refused: the ``band`` factor); ``auto`` analyses as a butt / V
+joint and, when that is refused for a stepped band, as a lap, or when it finds no seam or no
+boundary, as a tee - kept only when that analysis succeeds, with ``joint`` set and the reason
+saying so. :func:`detect_pair` then analyses the other image as the same joint.
+
+Known limits (bench/bench_detect.py measures them): a lap seen from the side of its upper
+plate (the face hidden) and a tee whose web face is as bright as the flange are not covered
+by the bench scenes; a tee's thin-line pass costs ~10 ms more.
 """
 
 from __future__ import annotations
