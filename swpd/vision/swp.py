@@ -193,11 +193,11 @@ class _Seam:
 def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:
     """The seam: the best long, thin dark line with plate on both sides (ridge map, components).
 
-    At half resolution. :func:`analyse` falls back to :func:`_find_thin_seam` (full resolution,
-    thin lines, a lower depth threshold) when this seam gives no result: a tee's crevice runs
-    beside the web's face, much darker than a plate, so its ridge (depth below the darker side)
-    is faint, a 1-1.5 px crevice all but vanishes in the half-resolution map, and the face
-    itself (a dark band ~20 px wide) can be taken for the seam there.
+    At half resolution. A tee's crevice runs beside the web's face, much darker than a plate,
+    so its ridge (depth below the darker side) is faint, a 1-1.5 px crevice all but vanishes
+    in the half-resolution map, and the face itself (a dark band ~20 px wide) can be taken for
+    the seam there: analysed as a tee, :func:`_find_thin_seam` goes first and this is the
+    second chance.
     """
     return _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD)
 
