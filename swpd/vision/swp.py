@@ -732,9 +732,8 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
             # by the step's height) or the web's end edge (which runs up the web).
             lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"], joint)
             st = _stepped_swp(geo, lower, joint, grey_f)
-            if st is None:
-                return _End(False, f"{joint} joint: the crevice's centre line cannot be fitted or misses the lower "
-                                   "plate's edge", initial=initial)
+            if isinstance(st, str):
+                return _End(False, f"{joint} joint: {st}", initial=initial)
             end.swp, end.corners, lower, shoulder_q = st
             if joint == "lap":
                 end.factors["shoulder"] = shoulder_q
@@ -949,16 +948,21 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
     ending SHOULDER_END_GAP_PX before the boundary, where the upper plate's end begins), the
     face on the side away from ``lower``. (Fitting the face on either side and keeping the lower
     residual does not tell the sides: the two fits' RMS agree to 1 % on the bench views.)
-    Returns (swp, [corner, corner], lower side, shoulder quality) or None.
+    Each refuses a workpiece that is the other: a lap with a wide face beside the crevice (a
+    tee's web), a tee without one.
+    Returns (swp, [corner, corner], lower side, shoulder quality), or a reason (str).
     """
     prof, res, o, u, nrm = geo["prof"], geo["res"], geo["o"], geo["u"], geo["nrm"]
     centre, half, quality = prof.centre, max(prof.width, 0.0) / 2, 1.0
+    web_face = _web_face_beside(grey, geo, lower)
     if joint == "lap":
+        if web_face:
+            return "a wide face beside the crevice (a tee's web?), not a lap's narrow step face"
         b_end = float(res[lower][0])
         mid = o + (b_end - SHOULDER_END_GAP_PX - SHOULDER_PATCH_PX / 2) * u
         box = _pixels_box(grey.shape, mid, SHOULDER_PATCH_PX / 2 + 8)
         if box is None:
-            return None
+            return "the seam runs out of the image before the SWP"
         x0, y0, x1, y1, xx, yy = box
         vals = grey[y0:y1, x0:x1].ravel().astype(np.float64)
         sg, tu = _local(np.stack([xx, yy], 1), o, u, nrm)
@@ -966,14 +970,14 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
         m &= np.abs(tu - prof.centre(sg)) <= SHOULDER_HALF_ACROSS_PX
         sh = _fit.fit_shoulder_profile(sg[m], tu[m], vals[m], prof, -lower, max_face_px=SHOULDER_MAX_FACE_PX)
         if sh is None or not sh.converged:
-            return None
+            return "the crevice | face | plate profile cannot be fitted"
         centre, half = sh.centre, sh.crevice_width / 2
         # a crevice narrower than the blur or a face at its bound is a doubtful split
         quality = float(np.clip(sh.crevice_width / max(sh.blur, 0.3), 0.1, 1.0))
         if sh.face_width >= SHOULDER_MAX_FACE_PX - 1e-3:
             quality = min(quality, 0.3)
-    elif not _web_face_beside(grey, geo, lower):
-        return None
+    elif not web_face:
+        return "no wide web face beside the crevice (is the workpiece a tee joint?)"
     b0, b1, _ = res[lower]
 
     def on_boundary(offset: float) -> np.ndarray:
@@ -986,7 +990,7 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
     swp = on_boundary(0.0)
     corners = [on_boundary(-half), on_boundary(half)]
     if not np.all(np.isfinite(swp)) or np.linalg.norm(swp - o) > 12:
-        return None
+        return "the crevice's centre line misses the lower plate's edge"
     return swp, corners, lower, quality
 
 
@@ -1206,12 +1210,13 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     # lap and tee analyses check their own signature (a step at either end; a wide web face),
     # so a butt or V joint refused for other reasons is not turned into one.
     d = an.detection
-    alt = "lap" if d.factors.get("band", 1.0) < 0.5 else ("tee" if d.swp_px is None else "")
-    if not alt:
-        return an
-    an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey), replace(settings, joint=alt),
-                            reference_px, t0)
-    if not an_alt.detection.ok:
+    alts = ("lap", "tee") if d.factors.get("band", 1.0) < 0.5 else (("tee",) if d.swp_px is None else ())
+    for alt in alts:
+        an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
+                                replace(settings, joint=alt), reference_px, t0)
+        if an_alt.detection.ok:
+            break
+    else:
         return an
     an_alt.detection.joint = alt
     sign = "a step between the plates' top edges" if alt == "lap" else "a wide web face beside the crevice"
