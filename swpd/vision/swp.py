@@ -730,7 +730,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
             # the lower plate's (flange's) top edge, which runs on under the crevice; the other
             # side's "boundary" is the step's: the upper plate's end (displaced along the seam
             # by the step's height) or the web's end edge (which runs up the web).
-            lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"], joint)
+            lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"], joint, geo)
             st = _stepped_swp(geo, lower, joint, grey_f)
             if isinstance(st, str):
                 return _End(False, f"{joint} joint: {st}", initial=initial)
@@ -910,18 +910,26 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
             [cw_plain[-1], cw_plain[1]], geo)
 
 
-def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint: str) -> int:
+def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint: str, geo: dict | None = None) -> int:
     """Which side of a lap / tee seam (-1 / +1 in the local frame) the lower plate (flange) is on.
 
     Lap: the side of the sharper band edge - the upper plate's face beside the crevice makes
     the other edge a staircase of two steps, softer (bench: the face side's edge blur is the
-    larger on all 46 lap-steel views, by 7-190 %). Tee (the web's face is wide, both edges are
-    clean): the only side where a boundary edge was found; the side whose boundary ends at the
-    plate's corner (the web's end edge runs on up the web, like an occluder's silhouette).
-    Then, for both: the side whose top edge the step model fits better.
+    larger on all 46 lap-steel views, by 7-190 %). Tee (the web's face is wide, both band edges
+    are clean): the side whose "top edge" is a crisp step - the flange's end edge is one, blurred
+    like the band's edges, while on the web's side the step model meets the web's end edge and
+    end face, a soft or no step (guide runs: a blur of 2.2-2.6 px against 0.6) - then the only
+    side where a boundary edge was found, the side whose boundary ends at the plate's corner
+    (the web's end edge runs on up the web, like an occluder's silhouette). Then, for both: the
+    side whose top edge the step model fits better.
     """
     if joint == "lap" and blurs is not None and abs(blurs[0] - blurs[1]) > LOWER_BLUR_MIN_PX:
         return -1 if blurs[0] < blurs[1] else 1
+    if joint == "tee" and geo is not None:
+        crisp_limit = LOWER_CRISP_RATIO * max(geo["prof"].blur, 0.5)
+        crisp = [sd for sd in (-1, 1) if geo["res"][sd][2].blur <= crisp_limit]
+        if len(crisp) == 1:
+            return crisp[0]
     if len(boundary) == 1:
         return next(iter(boundary))
     if abs(occ_side[-1] - occ_side[1]) > 0.3:
@@ -931,6 +939,8 @@ def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint
     return -1 if q_side[-1] >= q_side[1] else 1
 
 
+#: A tee's flange edge is a crisp step: its blur at most this many times the band's
+LOWER_CRISP_RATIO = 1.8
 #: Edge-blur ratio that tells a step face's side (the softer band edge) from the flange's (tee)
 LOWER_BLUR_RATIO = 1.25
 #: ... and the smallest blur difference (px) that does (lap; bench: 0.07-0.7 px)
