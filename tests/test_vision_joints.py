@@ -226,3 +226,22 @@ def test_pair_veto_leaves_butt_pairs_alone():
     for side, det in (("left", dl), ("right", dr)):
         assert det.ok, (side, det.reason)
         assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"][side])) < 0.4
+
+
+def test_tee_flange_side_is_the_crisp_top_edge_not_the_webs_end():
+    # a guide-bench view (workpiece moved 20 mm, turned 4 deg) in which the web's side was once
+    # taken for the flange's: the SWP landed 3 px along the seam with confidence 0.88
+    from swpd.geometry import Pose
+    from swpd.service import capture_pose_of
+
+    scene0 = sc.load_scene("tee-steel")
+    p = scene0.pose_base
+    rng = np.random.default_rng(1)
+    for _ in range(19):  # the bench's 19th workpiece jitter (swpd.benchguide, seed 1)
+        d = rng.uniform(-25.0, 25.0, 2)
+        yaw = rng.uniform(-8.0, 8.0)
+    scene = replace(scene0, pose_base=Pose(p.x + d[0], p.y + d[1], p.z, p.rx, p.ry, p.rz + yaw))
+    r = render.render_pair(scene, CALIB, capture_pose_of(scene0, CALIB), seed=20)
+    det = detect_swp(r.right, S)
+    assert det.ok and det.joint == "tee", det.reason
+    assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["right"])) < 0.5
