@@ -71,27 +71,29 @@ def triangle_corners(
     k_max = min(k_max, (n - 1) // 2 if not closed else n // 2)
     if k_max < 1:
         return _empty_chain_corners()
-    best_alpha = np.full(n, np.inf)
-    best_k = np.zeros(n, dtype=int)
+    # every k at once, (k_max, n) arrays: the same element-wise operations as one k at a time
     idx = np.arange(n)
-    for k in range(1, k_max + 1):
-        if closed:
-            ip, im = (idx + k) % n, (idx - k) % n
-            valid = np.ones(n, dtype=bool)
-        else:
-            ip, im = np.minimum(idx + k, n - 1), np.maximum(idx - k, 0)
-            valid = (idx - k >= 0) & (idx + k <= n - 1)
-        pp, pm = p[ip], p[im]
-        a = np.hypot(pp[:, 0] - p[:, 0], pp[:, 1] - p[:, 1])
-        b = np.hypot(pm[:, 0] - p[:, 0], pm[:, 1] - p[:, 1])
-        c = np.hypot(pp[:, 0] - pm[:, 0], pp[:, 1] - pm[:, 1])
-        valid &= (a >= d_min) & (a <= d_max) & (b >= d_min) & (b <= d_max)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cosang = (a * a + b * b - c * c) / (2 * a * b)
-        alpha = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
-        better = valid & (alpha < best_alpha)
-        best_alpha[better] = alpha[better]
-        best_k[better] = k
+    ks = np.arange(1, k_max + 1)[:, None]
+    if closed:
+        ip, im = (idx + ks) % n, (idx - ks) % n
+        valid = np.ones((k_max, n), dtype=bool)
+    else:
+        ip, im = np.minimum(idx + ks, n - 1), np.maximum(idx - ks, 0)
+        valid = (idx - ks >= 0) & (idx + ks <= n - 1)
+    px, py = p[:, 0], p[:, 1]
+    ppx, ppy, pmx, pmy = px[ip], py[ip], px[im], py[im]
+    a = np.hypot(ppx - px, ppy - py)
+    b = np.hypot(pmx - px, pmy - py)
+    c = np.hypot(ppx - pmx, ppy - pmy)
+    valid &= (a >= d_min) & (a <= d_max) & (b >= d_min) & (b <= d_max)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cosang = (a * a + b * b - c * c) / (2 * a * b)
+    alpha = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+    # the sharpest valid angle over k, the first k on ties (a NaN angle is never the sharper)
+    alpha_v = np.where(valid & ~np.isnan(alpha), alpha, np.inf)
+    kbest = np.argmin(alpha_v, axis=0)
+    best_alpha = alpha_v[kbest, idx]
+    best_k = np.where(best_alpha < np.inf, kbest + 1, 0)
     cand = np.flatnonzero(best_alpha <= alpha_max_deg)
     if len(cand) == 0:
         return _empty_chain_corners()
@@ -99,13 +101,17 @@ def triangle_corners(
     # (along the chain, where neighbours lie) has a smaller alpha; ties keep the first
     r = int(np.ceil(d_max))
     a_all = np.where(best_alpha <= alpha_max_deg, best_alpha, np.inf)
-    pad = np.concatenate([a_all[-r:], a_all, a_all[:r]]) if closed and n > 2 * r else np.pad(a_all, r, constant_values=np.inf)
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * r + 1)  # (n, 2r+1), centre at r
+    if closed and n > 2 * r:
+        pad = np.concatenate([a_all[-r:], a_all, a_all[:r]])
+    else:
+        edge = np.full(r, np.inf)
+        pad = np.concatenate([edge, a_all, edge])
     ca = a_all[cand]
-    wc = win[cand]
+    wc = pad[cand[:, None] + np.arange(2 * r + 1)]  # the (2r+1)-windows centred on the candidates
     offs = np.arange(-r, r + 1)
     pos = np.clip(cand[:, None] + offs[None, :], 0, n - 1) if not closed else (cand[:, None] + offs[None, :]) % n
-    close = np.linalg.norm(p[pos] - p[cand][:, None, :], axis=2) <= d_max
+    dp = p[pos] - p[cand][:, None, :]
+    close = np.sqrt(np.add.reduce(dp * dp, axis=2)) <= d_max  # = np.linalg.norm(dp, axis=2)
     sharper = close & (wc < ca[:, None])
     tie = close & (wc == ca[:, None]) & (offs[None, :] < 0)
     keep = ~(sharper | tie).any(axis=1)

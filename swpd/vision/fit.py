@@ -96,22 +96,50 @@ def _polyval(coeffs: np.ndarray, x) -> np.ndarray:
 
 def fast_median(x: np.ndarray) -> float:
     """Median of a 1-D array via one np.partition (np.median's overhead dominates on small arrays)."""
-    a = np.asarray(x, dtype=np.float64).ravel()
-    n = len(a)
+    # a private copy partitioned in place (np.partition's wrapper and its second copy cost more
+    # than the partition on the small arrays here); the order statistics are the same
+    a = np.array(x, dtype=np.float64).reshape(-1)
+    n = a.shape[0]
     if n == 0:
         return float("nan")
     k = n // 2
-    part = np.partition(a, (k - 1, k) if n % 2 == 0 and n > 1 else k)
-    return float(part[k]) if n % 2 else float(0.5 * (part[k - 1] + part[k]))
+    if n % 2:
+        a.partition(k)
+        return float(a[k])
+    a.partition((k - 1, k))
+    return float(0.5 * (a[k - 1] + a[k]))
 
 
 def fast_quantile(x: np.ndarray, q: float) -> float:
     """The ``q``-th percentile (0..100, nearest rank) via one np.partition."""
-    a = np.asarray(x, dtype=np.float64).ravel()
-    if len(a) == 0:
+    a = np.array(x, dtype=np.float64).reshape(-1)
+    if a.shape[0] == 0:
         return float("nan")
-    k = int(round(q / 100.0 * (len(a) - 1)))
-    return float(np.partition(a, k)[k])
+    k = int(round(q / 100.0 * (a.shape[0] - 1)))
+    a.partition(k)
+    return float(a[k])
+
+
+def median_mad_u8(a: np.ndarray) -> tuple[float, float]:
+    """(median, median of |a - median|) of a uint8 array, exactly the values of
+    ``fast_median(a)`` and ``fast_median(np.abs(a.astype(np.float32) - median))`` (order
+    statistics of a 256-bin histogram; |value - median| is exact in float32), ~4x faster."""
+    cnt = np.bincount(np.asarray(a, dtype=np.uint8).reshape(-1), minlength=256)
+    n = int(a.size)
+    if n == 0:
+        return float("nan"), float("nan")
+    k = n // 2
+    vals = np.arange(256, dtype=np.float64)
+
+    def stat(cum, v):
+        if n % 2:
+            return float(v[int(np.searchsorted(cum, k, side="right"))])
+        return float(0.5 * (v[int(np.searchsorted(cum, k - 1, side="right"))] + v[int(np.searchsorted(cum, k, side="right"))]))
+
+    med = stat(np.cumsum(cnt), vals)
+    dev = np.abs(vals - med)
+    order = np.argsort(dev, kind="stable")
+    return med, stat(np.cumsum(cnt[order]), dev[order])
 
 
 def _principal_frame(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -174,9 +174,8 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     pad = cv2.copyMakeBorder(half, k, k, k, k, cv2.BORDER_REPLICATE)
     ridge = cv2.morphologyEx(pad, cv2.MORPH_BLACKHAT, se)[k:-k, k:-k]
     rmax = float(ridge.max())
-    sub = ridge[::4, ::4].astype(np.float32)
-    med = float(_fit.fast_median(sub))
-    mad = float(_fit.fast_median(np.abs(sub - med))) * 1.4826 + 0.5
+    med, mad = _fit.median_mad_u8(ridge[::4, ::4])  # of the uint8 values: their histogram
+    mad = mad * 1.4826 + 0.5
     thr = max(med + 5.0, med + 3.0 * mad, 0.3 * rmax)
     if rmax < 8.0:
         return None, "no seam: no dark line in the image"
@@ -190,13 +189,13 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     nz = nz.reshape(-1, 2)
     mx, my = nz[:, 0].astype(np.intp), nz[:, 1].astype(np.intp)
     # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only
-    rf = ridge.astype(np.float32)
-    hh, ww = rf.shape
+    # (flat indices, np.take: the same values as 2-D fancy indexing, half the time)
+    hh, ww = ridge.shape
     oy, ox = np.mgrid[-2:3, -2:3]
-    ny = np.clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2)
-    nx = np.clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
-    gx = rf[ny, nx + 1] - rf[ny, nx - 1]
-    gy = rf[ny + 1, nx] - rf[ny - 1, nx]
+    nyx = np.clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2) * ww + np.clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
+    rf = ridge.reshape(-1)
+    gx = rf.take(nyx + 1).astype(np.float32) - rf.take(nyx - 1)
+    gy = rf.take(nyx + ww).astype(np.float32) - rf.take(nyx - ww)
     a_, b_, c_ = (gx * gx).sum(1), (gy * gy).sum(1), (gx * gy).sum(1)
     coherent = np.sqrt((a_ - b_) ** 2 + 4 * c_ * c_) > 0.45 * (a_ + b_ + 1e-6)
     mask = np.zeros_like(mask_all)
@@ -917,10 +916,14 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     an = Analysis(det, grey)
     h, w = grey.shape
     probe = grey[::4, ::4]
-    if float(np.mean(probe >= 254)) > 0.6:
+    if np.count_nonzero(probe >= 254) / probe.size > 0.6:  # = np.mean (an exact count)
         _fail(det, "saturated image", t0)
         return an
-    std = float(probe.std())
+    # OpenCV's standard deviation (~5x faster) decides unless it is within 1e-6 of the limit,
+    # numpy's then (the two differ by rounding only, ~1e-12 relative)
+    std = float(cv2.meanStdDev(probe)[1][0, 0])
+    if abs(std - 2.0) < 1e-6:
+        std = float(probe.std())
     if std < 2.0:
         _fail(det, "blank image (no contrast)", t0)
         return an
