@@ -16,6 +16,7 @@ no interpolation bias enters; the blur is a free parameter.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,7 +147,11 @@ def _principal_frame(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarr
     mu = (p * w[:, None]).sum(0) / w.sum()
     d = p - mu
     cov = (d * w[:, None]).T @ d / w.sum()
-    evals, evecs = np.linalg.eigh(cov)
+    # np.linalg.eigh's own kernel (its wrapper costs more than the 2x2 problem); a result that
+    # is not finite goes through np.linalg.eigh for its error
+    evals, evecs = _eigh_lo(cov, signature="d->dd")
+    if not (_isfinite(evals).all() and _isfinite(evecs).all()):
+        evals, evecs = np.linalg.eigh(cov)
     u = evecs[:, 1]
     if u[0] < 0 or (u[0] == 0 and u[1] < 0):
         u = -u
@@ -179,7 +184,7 @@ def fit_curve(
         origin = mu if origin is None else np.asarray(origin, dtype=np.float64)
         direction = u if direction is None else direction
     u = np.asarray(direction, dtype=np.float64)
-    u = u / np.linalg.norm(u)
+    u = u / math.sqrt(u.dot(u))  # = np.linalg.norm(u) (the same dot and sqrt)
     o = np.asarray(origin, dtype=np.float64)
     nrm = np.array([-u[1], u[0]])
     d = p - o
@@ -191,35 +196,41 @@ def fit_curve(
         m = int(inl.sum())
         if m < 3:
             return None
-        span = np.ptp(s[inl])
+        si = s[inl]
+        span = si.max() - si.min()  # = np.ptp
         deg = int(min(degree, max(0, m // 4 - 1), 1 if span < 6 else degree))
         deg = max(deg, 0)
         # centred, scaled abscissa keeps the normal equations well conditioned
         sc = max(span / 2, 1.0)
-        sm = s[inl].mean()
-        x = (s[inl] - sm) / sc
+        sm = si.mean()
+        x = (si - sm) / sc
         ww = np.sqrt(w[inl])
         V = np.vander(x, deg + 1)
         Vw = V * ww[:, None]
-        # normal equations A = (B^T B)^-1 B^T Y (eq. 1), well conditioned on the scaled abscissa
+        # normal equations A = (B^T B)^-1 B^T Y (eq. 1), well conditioned on the scaled abscissa;
+        # np.linalg.solve's kernel with its error mode (an invalid result -> lstsq), no wrapper
+        tw = t[inl] * ww
         try:
-            a = np.linalg.solve(Vw.T @ Vw, Vw.T @ (t[inl] * ww))
-        except np.linalg.LinAlgError:
-            a, *_ = np.linalg.lstsq(Vw, t[inl] * ww, rcond=None)
+            with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+                a = _solve1(Vw.T @ Vw, Vw.T @ tw, signature="dd->d")
+        except FloatingPointError:
+            a, *_ = np.linalg.lstsq(Vw, tw, rcond=None)
         coeffs, s_mean, s_scale = a, sm, sc
         r = t - _polyval(coeffs, (s - sm) / sc)
         ri = r[inl]
         sigma = 1.4826 * fast_median(np.abs(ri - fast_median(ri))) if m > 3 else float(np.std(ri))
         tol = max(reject * sigma, min_tol_px)
         new = good & (np.abs(r) <= tol)
-        if np.array_equal(new, inl):
+        if (new == inl).all():  # = np.array_equal
             break
         inl = new
-    if inl.sum() < 3:
+    n_in = int(inl.sum())
+    if n_in < 3:
         return None
-    ri = (t - _polyval(coeffs, (s - s_mean) / s_scale))[inl]
+    ri = r[inl]  # r is the last fit's residual: (t - f((s - s_mean) / s_scale))
     rms = float(np.sqrt(np.mean(ri**2)))
-    return Curve(o, u, coeffs, (float(s[inl].min()), float(s[inl].max())), rms, int(inl.sum()), inl, float(s_mean), float(s_scale))
+    si = s[inl]
+    return Curve(o, u, coeffs, (float(si.min()), float(si.max())), rms, n_in, inl, float(s_mean), float(s_scale))
 
 
 def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: float = 0.5) -> np.ndarray | None:
@@ -286,6 +297,7 @@ _AS_K = 0.3275911 / _SQRT2
 _clip = np._core.umath.clip
 _solve1 = np.linalg._umath_linalg.solve1
 _isfinite = np.isfinite
+_eigh_lo = np.linalg._umath_linalg.eigh_lo
 
 
 def normal_cdf(z: np.ndarray) -> np.ndarray:

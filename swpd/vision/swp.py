@@ -781,7 +781,8 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     line = corner[None, :] + dist[:, None] * bdir[None, :]
     inside = line - 4.0 * u_out
     outside = line + 10.0 * u_out
-    ok = np.all((inside >= 0) & (inside <= [w - 1, h - 1]) & (outside >= 0) & (outside <= [w - 1, h - 1]), axis=1)
+    lim = np.array([w - 1, h - 1])
+    ok = np.all((inside >= 0) & (inside <= lim) & (outside >= 0) & (outside <= lim), axis=1)
     n_ok = int(np.argmin(ok)) if not ok.all() else len(ok)
     if n_ok < 12:
         return 1.0
@@ -790,8 +791,8 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     vin = grey_f[ii[:, 1], ii[:, 0]].astype(np.float64)
     vout = grey_f[oo[:, 1], oo[:, 0]].astype(np.float64)
     k = np.ones(3) / 3
-    vin = np.convolve(np.pad(vin, 1, mode="edge"), k, mode="valid")
-    vout = np.convolve(np.pad(vout, 1, mode="edge"), k, mode="valid")
+    vin = np.convolve(np.concatenate((vin[:1], vin, vin[-1:])), k, mode="valid")  # edge padding
+    vout = np.convolve(np.concatenate((vout[:1], vout, vout[-1:])), k, mode="valid")
     plate = float(_fit.fast_median(vin[:5]))
     beyond = float(_fit.fast_median(vout[:5]))
     contrast = abs(plate - beyond)
@@ -814,20 +815,22 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
         tail = line[j : j + 15]
         sign = np.sign(beyond - plate)
         best = 0.0
-        for k in (-4.0, -2.0, 0.0, 2.0, 4.0):
-            a = np.round(tail + (k - 2.5) * u_out).astype(int)
-            b = np.round(tail + (k + 2.5) * u_out).astype(int)
-            okk = np.all((a >= 0) & (a <= [w - 1, h - 1]) & (b >= 0) & (b <= [w - 1, h - 1]), axis=1)
-            if okk.sum() < 8:
+        # the five offsets at once, (5, len(tail)) arrays; out-of-image samples are dropped per offset
+        offs = np.array([-4.0, -2.0, 0.0, 2.0, 4.0])[:, None, None]
+        a = np.round(tail[None] + (offs - 2.5) * u_out).astype(int)
+        b = np.round(tail[None] + (offs + 2.5) * u_out).astype(int)
+        okk = np.all((a >= 0) & (a <= lim) & (b >= 0) & (b <= lim), axis=2)
+        a, b = np.clip(a, 0, lim), np.clip(b, 0, lim)
+        steps = (grey_f[b[..., 1], b[..., 0]].astype(np.float64) - grey_f[a[..., 1], a[..., 0]].astype(np.float64)) * sign
+        for ok_k, step in zip(okk, steps):
+            if ok_k.sum() < 8:
                 continue
-            a, b = a[okk], b[okk]
-            step = (grey_f[b[:, 1], b[:, 0]].astype(np.float64) - grey_f[a[:, 1], a[:, 0]].astype(np.float64)) * sign
-            best = max(best, float(_fit.fast_median(step)))
+            best = max(best, float(_fit.fast_median(step[ok_k])))
         rest = min(best, float(_fit.fast_median(np.abs(tail_in - tail_out))))
     else:
         rest = float(_fit.fast_median(np.abs(tail_in - tail_out)))
     ratio = rest / contrast
-    return float(np.clip(1.0 - (ratio - 0.08) / 0.1, 0.05, 1.0))
+    return float(min(max(1.0 - (ratio - 0.08) / 0.1, 0.05), 1.0))  # np.clip's value
 
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:
