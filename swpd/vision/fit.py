@@ -16,6 +16,7 @@ no interpolation bias enters; the blur is a free parameter.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -58,9 +59,13 @@ class Curve:
     def normal(self) -> np.ndarray:
         return np.array([-self.direction[1], self.direction[0]])
 
+    @functools.cached_property
+    def _nrm(self) -> np.ndarray:  # ``normal``, built once (internal use: never modified)
+        return np.array([-self.direction[1], self.direction[0]])
+
     def to_frame(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d = np.asarray(xy, dtype=np.float64).reshape(-1, 2) - self.origin
-        return d @ self.direction, d @ self.normal
+        return d @ self.direction, d @ self._nrm
 
     def t_at(self, s: np.ndarray | float) -> np.ndarray:
         return _polyval(self.coeffs, (np.asarray(s, dtype=np.float64) - self.s_mean) / self.s_scale)
@@ -68,13 +73,15 @@ class Curve:
     def point_at(self, s: np.ndarray | float) -> np.ndarray:
         s = np.asarray(s, dtype=np.float64)
         t = self.t_at(s)
-        return self.origin + s[..., None] * self.direction + np.asarray(t)[..., None] * self.normal
+        return self.origin + s[..., None] * self.direction + np.asarray(t)[..., None] * self._nrm
 
     def tangent_at(self, s: float) -> np.ndarray:
         x = (s - self.s_mean) / self.s_scale
-        slope = float(np.polyval(np.polyder(self.coeffs), x)) / self.s_scale if len(self.coeffs) > 1 else 0.0
-        v = self.direction + slope * self.normal
-        return v / np.linalg.norm(v)
+        # np.polyval(np.polyder(coeffs), x) and np.linalg.norm, the same operations without wrappers
+        n = len(self.coeffs) - 1
+        slope = float(_polyval(self.coeffs[:-1] * np.arange(n, 0, -1), x)) / self.s_scale if n > 0 else 0.0
+        v = self.direction + slope * self._nrm
+        return v / math.sqrt(v.dot(v))
 
     def residuals(self, xy: np.ndarray) -> np.ndarray:
         s, t = self.to_frame(xy)
@@ -256,11 +263,35 @@ def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: flo
     mid = 0.5 * (s1_lo + s1_hi)
     i = sc[np.argmin(np.abs(ss[sc] - mid))]
     a, b, ga, gb = ss[i], ss[i + 1], gv[i], gv[i + 1]
+    # g at one s for the secant steps: the element-wise operations of point_at, to_frame and
+    # t_at on Python floats (the same IEEE operations in the same order), numpy's matmul (as in
+    # to_frame, on the same (1, 2) array) for the two projections
+    k1, k2 = c1.coeffs.tolist(), c2.coeffs.tolist()
+    o1x, o1y = c1.origin.tolist()
+    u1x, u1y = c1.direction.tolist()
+    n1x, n1y = c1._nrm.tolist()
+    o2x, o2y = c2.origin.tolist()
+    u2, n2 = c2.direction, c2._nrm
+    m1, sc1, m2, sc2 = c1.s_mean, c1.s_scale, c2.s_mean, c2.s_scale
+
+    def g1(sv: float) -> float:
+        x = (sv - m1) / sc1
+        t1 = x * 0.0 + k1[0]
+        for c in k1[1:]:
+            t1 = t1 * x + c
+        d = np.array([[o1x + sv * u1x + t1 * n1x - o2x, o1y + sv * u1y + t1 * n1y - o2y]])
+        s2 = float((d @ u2)[0])
+        x = (s2 - m2) / sc2
+        t2 = x * 0.0 + k2[0]
+        for c in k2[1:]:
+            t2 = t2 * x + c
+        return float((d @ n2)[0]) - t2
+
     for _ in range(6):
         if gb == ga:
             break
         m = b - gb * (b - a) / (gb - ga)
-        gm = float(g(np.array([m]))[0])
+        gm = g1(float(m))
         a, ga, b, gb = b, gb, m, gm
         if abs(gm) < 1e-6:
             break
