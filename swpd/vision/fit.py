@@ -329,6 +329,7 @@ _clip = np._core.umath.clip
 _solve1 = np.linalg._umath_linalg.solve1
 _isfinite = np.isfinite
 _eigh_lo = np.linalg._umath_linalg.eigh_lo
+_all = np.logical_and.reduce  # ndarray.all without its Python wrapper
 
 
 def normal_cdf(z: np.ndarray) -> np.ndarray:
@@ -408,7 +409,7 @@ def _levenberg_marquardt(fun, p0, lo, hi, iterations=12, lam=1e-2):
                 M = JtJ.copy()
                 M.reshape(-1)[:: n + 1] += lam * diag
                 step = _solve1(M, g, signature="dd->d")
-                if not _isfinite(step).all():
+                if not _all(_isfinite(step)):
                     lam *= 10
                     continue
                 pn = _clip(p + step, lo, hi)
@@ -480,7 +481,7 @@ def fit_seam_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: f
         lo[7] = hi[7] = 0.0
 
     def fun(p, jac=True):
-        A, B, G1, G2, sig, c0, c1, c2, w = p
+        A, B, G1, G2, sig, c0, c1, c2, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         c = c0 + c1 * s + c2 * s * s
         # the three edges' z in one array: one _cdf_pdf call (the same element-wise operations)
         Z = np.empty((3, len(v)))
@@ -548,7 +549,7 @@ def _fit_band(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: float, c
         lo[6] = hi[6] = 0.0
 
     def fun(p, jac=True):
-        A, B, G, sig, c0, c1, c2, w = p
+        A, B, G, sig, c0, c1, c2, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         c = c0 + c1 * s + c2 * s * s
         Z = np.empty((2, len(v)))
         zl, zr = Z
@@ -643,7 +644,7 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     def single(p, jac=True):
         # levels are linear ramps in s on each side (a contact shadow on the table, shading
         # towards the edge): constant levels would pull the step towards the ramp
-        P, T, sig, c0, c1, gP, gT = p
+        P, T, sig, c0, c1, gP, gT = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         e = c0 + c1 * t
         d = s - e
         z = d / sig
@@ -656,12 +657,14 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
 
         def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
             J = np.empty((len(v), 7))
-            J[:, 0] = 1 - F
+            omF = 1 - F
+            q = -(outer - inner) * f  # shared by columns 2 and 3 (the same operations)
+            J[:, 0] = omF
             J[:, 1] = F
-            J[:, 2] = -(outer - inner) * f * z / sig
-            J[:, 3] = -(outer - inner) * f / sig - gP * (1 - F) - gT * F
+            J[:, 2] = q * z / sig
+            J[:, 3] = q / sig - gP * omF - gT * F
             J[:, 4] = J[:, 3] * t
-            J[:, 5] = d * (1 - F)
+            J[:, 5] = d * omF
             J[:, 6] = d * F
             return J
 
@@ -685,7 +688,7 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
             continue
 
         def dbl(p, jac=True):
-            P, W, T, sig, c0, c1, hgt, sig2, gT = p
+            P, W, T, sig, c0, c1, hgt, sig2, gT = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
             e1 = c0 + c1 * t
             d1 = s - e1
             d2 = d1 - hgt
@@ -704,12 +707,14 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
                 J[:, 0] = 1 - F1
                 J[:, 1] = F1 - F2
                 J[:, 2] = F2
-                J[:, 3] = -(W - P) * f1 * z1 / sig
-                de2 = -(far - W) * f2 / sig2 - gT * F2  # d r / d e2
-                J[:, 4] = -(W - P) * f1 / sig + de2
+                q1 = -(W - P) * f1  # shared products (the same operations)
+                q2 = -(far - W) * f2
+                J[:, 3] = q1 * z1 / sig
+                de2 = q2 / sig2 - gT * F2  # d r / d e2
+                J[:, 4] = q1 / sig + de2
                 J[:, 5] = J[:, 4] * t
                 J[:, 6] = de2
-                J[:, 7] = -(far - W) * f2 * z2 / sig2
+                J[:, 7] = q2 * z2 / sig2
                 J[:, 8] = d2 * F2
                 return J
 
@@ -862,7 +867,7 @@ def band_edge_blurs(s: np.ndarray, t: np.ndarray, values: np.ndarray, band: Seam
     p0 = np.clip(p0, lo, hi)
 
     def fun(p, jac=True):
-        A, B, G, s1, s2, c0, c1, w = p
+        A, B, G, s1, s2, c0, c1, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         cc = c0 + c1 * s + c[2] * s * s
         Z = np.empty((2, len(v)))
         zl, zr = Z
