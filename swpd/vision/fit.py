@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -184,7 +185,7 @@ def fit_curve(
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
     good = np.all(np.isfinite(p), axis=1) & np.isfinite(w) & (w > 0)
-    if good.sum() < 3:
+    if np.count_nonzero(good) < 3:  # (= good.sum(), cheaper)
         return None
     if direction is None or origin is None:
         mu, u = _principal_frame(p[good], w[good])
@@ -200,7 +201,7 @@ def fit_curve(
     coeffs = np.array([0.0])
     s_mean, s_scale = 0.0, 1.0
     for _ in range(max(1, iterations)):
-        m = int(inl.sum())
+        m = np.count_nonzero(inl)
         if m < 3:
             return None
         si = s[inl]
@@ -330,6 +331,36 @@ _solve1 = np.linalg._umath_linalg.solve1
 _isfinite = np.isfinite
 _eigh_lo = np.linalg._umath_linalg.eigh_lo
 _all = np.logical_and.reduce  # ndarray.all without its Python wrapper
+_lstsq = np.linalg._umath_linalg.lstsq
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def lstsq_solution(a: np.ndarray, b: np.ndarray, rcond: float | None = None) -> tuple[np.ndarray, int]:
+    """(x, rank) of ``np.linalg.lstsq(a, b, rcond)`` for a float64 (m, n) ``a``, m > 0, and a 1-D
+    ``b``: its LAPACK kernel and error mode without the wrapper (the same values)."""
+    if rcond is None:
+        rcond = _EPS * max(a.shape)
+    try:
+        with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+            x, _, rank, _ = _lstsq(a, b[:, None], rcond, signature="ddd->ddid")
+    except FloatingPointError:
+        raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares") from None
+    return x[:, 0].copy(), int(rank)
+
+
+def polyfit_line(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``np.polyfit(x, y, 1)`` (the same operations: scaled Vandermonde matrix, lstsq) for
+    non-empty 1-D x, y, without its wrapper and checks."""
+    x = np.asarray(x) + 0.0
+    y = np.asarray(y) + 0.0
+    lhs = np.vander(x, 2)
+    scale = np.sqrt((lhs * lhs).sum(axis=0))
+    lhs /= scale
+    c, rank = lstsq_solution(lhs, y, len(x) * _EPS)
+    c = (c.T / scale).T
+    if rank != 2:
+        warnings.warn("Polyfit may be poorly conditioned", np.exceptions.RankWarning, stacklevel=2)
+    return c
 
 
 def normal_cdf(z: np.ndarray) -> np.ndarray:

@@ -386,8 +386,10 @@ def _pixels_box(shape, centre, half: float):
     y1 = min(h, int(np.ceil(centre[1] + half)) + 1)
     if x1 <= x0 or y1 <= y0:
         return None
-    yy, xx = np.mgrid[y0:y1, x0:x1]
-    return x0, y0, x1, y1, xx.ravel().astype(np.float64), yy.ravel().astype(np.float64)
+    # = np.mgrid[y0:y1, x0:x1] raveled, as float64
+    xx = np.tile(np.arange(x0, x1, dtype=np.float64), y1 - y0)
+    yy = np.repeat(np.arange(y0, y1, dtype=np.float64), x1 - x0)
+    return x0, y0, x1, y1, xx, yy
 
 
 def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
@@ -399,14 +401,14 @@ def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
         sg, tu = _local(ch, o, u, nrm)
         tau = tu * side
         m = (tau > hw + 1.0) & (tau < hw + 30.0) & (sg > -WALL_MAX_PX - 12) & (sg < 14)
-        if m.sum() < 5:
+        if np.count_nonzero(m) < 5:
             continue
         tt, ss = tau[m], sg[m]
-        if np.ptp(tt) < 5.0:
+        if tt.max() - tt.min() < 5.0:  # np.ptp
             continue
         # a crossing edge runs mostly across the seam direction
         A = np.vstack([tt, np.ones_like(tt)]).T
-        coef, res, *_ = np.linalg.lstsq(A, ss, rcond=None)
+        coef, _ = _fit.lstsq_solution(A, ss)  # = np.linalg.lstsq(A, ss, rcond=None)[0]
         if abs(coef[0]) > 2.5:
             continue
         resid = ss - A @ coef
@@ -664,7 +666,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         sg, tu = _local(pts, o, u, nrm)
         if np.ptp(tu) < 1e-6:
             return None
-        b1, b0 = np.polyfit(tu, sg, 1)
+        b1, b0 = _fit.polyfit_line(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
     box = _pixels_box(grey_f.shape, o, 18 if light else 26)
