@@ -184,11 +184,13 @@ def fit_curve(
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
-    good = np.all(np.isfinite(p), axis=1) & np.isfinite(w) & (w > 0)
-    if np.count_nonzero(good) < 3:  # (= good.sum(), cheaper)
+    fin = _isfinite(p)
+    good = fin[:, 0] & fin[:, 1] & _isfinite(w) & (w > 0)  # = np.all(np.isfinite(p), axis=1) & ...
+    n_good = np.count_nonzero(good)  # (= good.sum(), cheaper)
+    if n_good < 3:
         return None
     if direction is None or origin is None:
-        mu, u = _principal_frame(p[good], w[good])
+        mu, u = _principal_frame(p, w) if n_good == len(p) else _principal_frame(p[good], w[good])
         origin = mu if origin is None else np.asarray(origin, dtype=np.float64)
         direction = u if direction is None else direction
     u = np.asarray(direction, dtype=np.float64)
@@ -229,7 +231,7 @@ def fit_curve(
         sigma = 1.4826 * fast_median(np.abs(ri - fast_median(ri))) if m > 3 else float(np.std(ri))
         tol = max(reject * sigma, min_tol_px)
         new = good & (np.abs(r) <= tol)
-        if (new == inl).all():  # = np.array_equal
+        if _all(new == inl):  # = np.array_equal
             break
         inl = new
     n_in = int(inl.sum())
@@ -479,6 +481,9 @@ class SeamProfile:
     converged: bool
 
     def centre(self, s):
+        if isinstance(s, (float, np.floating)):  # one point: the same operations on Python floats
+            c0, c1, c2 = self.c.tolist()
+            return np.float64(c0 + c1 * s + c2 * (s * s))
         return self.c[0] + self.c[1] * s + self.c[2] * np.asarray(s) ** 2
 
     @property
