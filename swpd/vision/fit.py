@@ -378,33 +378,41 @@ def _pdf(z: np.ndarray) -> np.ndarray:
     return _INV_SQRT2PI * np.exp(-0.5 * z * z)
 
 
+# _cdf_pdf's constants as 0-d arrays and its ufuncs called with a positional ``out``: numpy
+# converts a Python float operand on every call (~40 % of a small in-place operation's time)
+_mul, _add, _sub, _div, _exp, _abs, _copysign = np.multiply, np.add, np.subtract, np.divide, np.exp, np.absolute, np.copysign
+_C_M05, _C_ONE, _C_HALF = np.array(-0.5), np.array(1.0), np.array(0.5)
+_C_K, _C_INV = np.array(_AS_K), np.array(_INV_SQRT2PI)
+_C_A1, _C_A2, _C_A3, _C_A4, _C_A5 = (np.array(a) for a in (1.061405429, 1.453152027, 1.421413741, 0.284496736, 0.254829592))
+
+
 def _cdf_pdf(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(normal_cdf(z), pdf(z)) sharing the one exp (the fits need both at every step)."""
     # in place, the same operations in the same order as the plain expressions
     # e = exp(-0.5 z^2), t = 1 / (1 + k |z|), y = 1 - poly(t) t e (no temporaries: it runs ~75x per image)
     z = np.asarray(z, dtype=np.float64)
-    e = z * -0.5
-    e *= z
-    np.exp(e, out=e)
-    t = np.abs(z)
-    t *= _AS_K
-    t += 1.0
-    np.divide(1.0, t, out=t)
-    y = t * 1.061405429
-    y -= 1.453152027
-    y *= t
-    y += 1.421413741
-    y *= t
-    y -= 0.284496736
-    y *= t
-    y += 0.254829592
-    y *= t
-    y *= e
-    np.subtract(1.0, y, out=y)
-    np.copysign(y, z, out=y)
-    y *= 0.5
-    y += 0.5
-    e *= _INV_SQRT2PI
+    e = _mul(z, _C_M05)  # z * -0.5
+    _mul(e, z, e)
+    _exp(e, e)
+    t = _abs(z)
+    _mul(t, _C_K, t)
+    _add(t, _C_ONE, t)
+    _div(_C_ONE, t, t)  # 1 / t
+    y = _mul(t, _C_A1)
+    _sub(y, _C_A2, y)
+    _mul(y, t, y)
+    _add(y, _C_A3, y)
+    _mul(y, t, y)
+    _sub(y, _C_A4, y)
+    _mul(y, t, y)
+    _add(y, _C_A5, y)
+    _mul(y, t, y)
+    _mul(y, e, y)
+    _sub(_C_ONE, y, y)  # 1 - y
+    _copysign(y, z, y)
+    _mul(y, _C_HALF, y)
+    _add(y, _C_HALF, y)
+    _mul(e, _C_INV, e)
     return y, e
 
 
