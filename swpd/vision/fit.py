@@ -129,6 +129,9 @@ def fast_quantile(x: np.ndarray, q: float) -> float:
     return float(a[k])
 
 
+_sum = np.add.reduce  # ndarray.sum without its Python wrapper
+
+
 def median_mad_u8(a: np.ndarray) -> tuple[float, float]:
     """(median, median of |a - median|) of a uint8 array, exactly the values of
     ``fast_median(a)`` and ``fast_median(np.abs(a.astype(np.float32) - median))`` (order
@@ -151,10 +154,22 @@ def median_mad_u8(a: np.ndarray) -> tuple[float, float]:
     return med, stat(np.cumsum(cnt[order]), dev[order])
 
 
+def _vander(x: np.ndarray, n: int) -> np.ndarray:
+    """np.vander(x, n) for a float64 vector (numpy's own steps, without the wrapper)."""
+    v = np.empty((len(x), n))
+    tmp = v[:, ::-1]
+    tmp[:, 0] = 1
+    if n > 1:
+        tmp[:, 1:] = x[:, None]
+        np.multiply.accumulate(tmp[:, 1:], out=tmp[:, 1:], axis=1)
+    return v
+
+
 def _principal_frame(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    mu = (p * w[:, None]).sum(0) / w.sum()
+    sw = _sum(w)  # = w.sum()
+    mu = _sum(p * w[:, None], axis=0) / sw
     d = p - mu
-    cov = (d * w[:, None]).T @ d / w.sum()
+    cov = (d * w[:, None]).T @ d / sw
     # np.linalg.eigh's own kernel (its wrapper costs more than the 2x2 problem); a result that
     # is not finite goes through np.linalg.eigh for its error
     evals, evecs = _eigh_lo(cov, signature="d->dd")
@@ -212,10 +227,10 @@ def fit_curve(
         deg = max(deg, 0)
         # centred, scaled abscissa keeps the normal equations well conditioned
         sc = max(span / 2, 1.0)
-        sm = si.mean()
+        sm = _sum(si) / len(si)  # = si.mean() (its sum and division)
         x = (si - sm) / sc
         ww = np.sqrt(w[inl])
-        V = np.vander(x, deg + 1)
+        V = _vander(x, deg + 1)
         Vw = V * ww[:, None]
         # normal equations A = (B^T B)^-1 B^T Y (eq. 1), well conditioned on the scaled abscissa;
         # np.linalg.solve's kernel with its error mode (an invalid result -> lstsq), no wrapper
@@ -238,7 +253,7 @@ def fit_curve(
     if n_in < 3:
         return None
     ri = r[inl]  # r is the last fit's residual: (t - f((s - s_mean) / s_scale))
-    rms = float(np.sqrt(np.mean(ri**2)))
+    rms = float(np.sqrt(_sum(ri**2) / len(ri)))  # = np.mean
     si = s[inl]
     return Curve(o, u, coeffs, (float(si.min()), float(si.max())), rms, n_in, inl, float(s_mean), float(s_scale))
 
@@ -432,8 +447,10 @@ def _levenberg_marquardt(fun, p0, lo, hi, iterations=12, lam=1e-2):
     r, J = fun(p, True)
     if callable(J):
         J = J()
-    cost = float(r @ r)
+    cost = float(r.dot(r))  # (ndarray.dot: the same BLAS dot as r @ r, less dispatch)
     n = len(p)
+    M = np.empty((n, n))
+    M_diag = M.reshape(-1)[:: n + 1]  # a view of M's diagonal
     # np.linalg.solve's own kernel without its per-call wrapper and errstate: a singular
     # system comes back non-finite (the residuals and Jacobians here are always finite, the
     # parameters clipped to finite bounds), which is where np.linalg.solve raises LinAlgError
@@ -446,16 +463,17 @@ def _levenberg_marquardt(fun, p0, lo, hi, iterations=12, lam=1e-2):
             improved = False
             rel = 0.0
             for _ in range(6):
-                # JtJ + lam diag(diag): only the diagonal changes (off it, x + 0.0 == x)
-                M = JtJ.copy()
-                M.reshape(-1)[:: n + 1] += lam * diag
+                # JtJ + lam diag(diag): only the diagonal changes (off it, x + 0.0 == x);
+                # in one buffer (the kernel copies its input)
+                np.copyto(M, JtJ)
+                M_diag += lam * diag
                 step = _solve1(M, g, signature="dd->d")
                 if not _all(_isfinite(step)):
                     lam *= 10
                     continue
                 pn = _clip(p + step, lo, hi)
                 rn, Jn = fun(pn, True)
-                cn = float(rn @ rn)
+                cn = float(rn.dot(rn))
                 if cn < cost:
                     rel = (cost - cn) / max(cost, 1e-12)
                     p, cost, r, J = pn, cn, rn, (Jn() if callable(Jn) else Jn)
