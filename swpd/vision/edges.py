@@ -107,7 +107,8 @@ def link_chains(edges: np.ndarray, min_points: int = 3) -> list[np.ndarray]:
             keep[perm[head]] = True
             keep &= ~seen[c[:, 1], c[:, 0]]
             # split into runs of kept, mutually adjacent points
-            step = np.abs(np.diff(c, axis=0)).max(axis=1) if len(c) > 1 else np.zeros(0, int)
+            # = np.abs(np.diff(c, axis=0)).max(axis=1), without the wrappers
+            step = np.maximum.reduce(np.abs(c[1:] - c[:-1]), axis=1) if len(c) > 1 else np.zeros(0, int)
             brk = np.ones(len(c), dtype=bool)
             brk[1:] = (~keep[1:]) | (~keep[:-1]) | (step > 1)
             starts = np.flatnonzero(brk & keep)

@@ -456,8 +456,9 @@ def _levenberg_marquardt(fun, p0, lo, hi, iterations=12, lam=1e-2):
     # parameters clipped to finite bounds), which is where np.linalg.solve raises LinAlgError
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         for _ in range(iterations):
-            JtJ = J.T @ J
-            g = -(J.T @ r)
+            Jt = J.T
+            JtJ = Jt.dot(J)  # = J.T @ J (the same BLAS syrk call, less dispatch)
+            g = -Jt.dot(r)
             diag = JtJ.diagonal().copy()
             diag[diag <= 0] = 1e-9
             improved = False
@@ -701,7 +702,6 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     out = v[s > b0 + 1.5]
     P0 = float(fast_median(inn)) if len(inn) else float(v.mean())
     T0 = float(fast_median(out)) if len(out) else float(v.mean())
-    tspan = max(np.ptp(t), 1.0)
 
     def single(p, jac=True):
         # levels are linear ramps in s on each side (a contact shadow on the table, shading

@@ -63,6 +63,7 @@ the face is not located on its own yet (a crevice | face | plate profile fit is
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -664,7 +665,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         sb, _ = bc.to_frame(o[None])
         pts = bc.point_at(np.array([float(sb[0]) - 6, float(sb[0]), float(sb[0]) + 6]))
         sg, tu = _local(pts, o, u, nrm)
-        if np.ptp(tu) < 1e-6:
+        if tu.max() - tu.min() < 1e-6:  # np.ptp
             return None
         b1, b0 = _fit.polyfit_line(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
@@ -734,7 +735,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         corners_loc[side] = (sig, tau)
     for side in (-1, 1):  # a corner must come out finite and near the initial SWP
         sg_c, tu_c = corners_loc[side]
-        if not (np.isfinite(sg_c) and np.isfinite(tu_c)) or abs(sg_c) > 12 or abs(tu_c) > hw + 12:
+        if not (math.isfinite(sg_c) and math.isfinite(tu_c)) or abs(sg_c) > 12 or abs(tu_c) > hw + 12:
             return None
     cw = {s: o + corners_loc[s][0] * u + corners_loc[s][1] * nrm for s in (-1, 1)}
     # The occlusion test (its walk samples whole pixels, tuned on the plain fits) starts from
@@ -750,15 +751,15 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         cst = max(st.contrast, 1e-3)
         q.append(np.exp(-((st.rms / cst / 0.12) ** 2)))
         conts.append(cst)
-    fit_q = float(np.clip(np.prod(q) ** (1 / len(q)) * 1.15, 0, 1))
+    fit_q = float(min(max(np.prod(q) ** (1 / len(q)) * 1.15, 0), 1))  # np.clip's value
     noise = _noise_sigma_patch(vals)
-    contrast_q = float(np.clip(min(seam_contrast * max(wfit, 1.0), min(conts)) / (6 * noise + 1e-3), 0, 1))
+    contrast_q = float(min(max(min(seam_contrast * max(wfit, 1.0), min(conts)) / (6 * noise + 1e-3), 0), 1))  # np.clip's value
     dt = corners_loc[1][1] - corners_loc[-1][1]
     sym_q = float(np.exp(-(((dt - wfit) / 1.5) ** 2)))
     bdirs = {}
     for side in (-1, 1):
         d = res[side][1] * u + nrm
-        bdirs[side] = side * d / np.linalg.norm(d)
+        bdirs[side] = side * d / math.sqrt(d.dot(d))  # = np.linalg.norm(d)
     # The two plates' top edges meet the seam at the same point in a butt or V joint: their
     # lines, fitted on each side, agree at the seam. A lap's upper plate (a tee's web) stands
     # above the lower plate: its top edge is displaced along the seam by the step's height.
