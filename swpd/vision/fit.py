@@ -926,7 +926,7 @@ def band_edge_blurs(s: np.ndarray, t: np.ndarray, values: np.ndarray, band: Seam
     p0 = np.array([band.level_neg, band.level_pos, band.level_gap, band.blur, band.blur, c[0], c[1], band.width])
     lo = np.array([-50, -50, -50, 0.3, 0.3, c[0] - 3, -1.0, 0.0])
     hi = np.array([320, 320, 320, 4.0, 4.0, c[0] + 3, 1.0, 40.0])
-    p0 = np.clip(p0, lo, hi)
+    p0 = _clip(p0, lo, hi)
 
     def fun(p, jac=True):
         A, B, G, s1, s2, c0, c1, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic

@@ -193,7 +193,7 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     # (flat indices, np.take: the same values as 2-D fancy indexing, half the time)
     hh, ww = ridge.shape
     oy, ox = np.mgrid[-2:3, -2:3]
-    nyx = np.clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2) * ww + np.clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
+    nyx = _fit._clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2) * ww + _fit._clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
     rf = ridge.reshape(-1)
     gx = rf.take(nyx + 1).astype(np.float32) - rf.take(nyx - 1)
     gy = rf.take(nyx + ww).astype(np.float32) - rf.take(nyx - ww)
@@ -823,7 +823,7 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
         a = np.round(tail[None] + (offs - 2.5) * u_out).astype(int)
         b = np.round(tail[None] + (offs + 2.5) * u_out).astype(int)
         okk = np.all((a >= 0) & (a <= lim) & (b >= 0) & (b <= lim), axis=2)
-        a, b = np.clip(a, 0, lim), np.clip(b, 0, lim)
+        a, b = _fit._clip(a, 0, lim), _fit._clip(b, 0, lim)  # (np.clip's ufunc)
         steps = (grey_f[b[..., 1], b[..., 0]].astype(np.float64) - grey_f[a[..., 1], a[..., 0]].astype(np.float64)) * sign
         for ok_k, step in zip(okk, steps):
             if ok_k.sum() < 8:
