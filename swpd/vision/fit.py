@@ -90,7 +90,25 @@ class Curve:
 
     def sample(self, s0: float, s1: float, step: float = 0.5) -> np.ndarray:
         n = max(2, int(np.ceil(abs(s1 - s0) / step)) + 1)
-        return self.point_at(np.linspace(s0, s1, n))
+        return self.point_at(_linspace(s0, s1, n))
+
+
+def _linspace(start: float, stop: float, num: int) -> np.ndarray:
+    """np.linspace(start, stop, num) for real scalars and num >= 2: numpy's own steps (arange,
+    times the step, plus start, the last sample set to stop), without the wrapper."""
+    start, stop = float(start), float(stop)
+    div = num - 1
+    delta = stop - start
+    y = np.arange(0, num, dtype=np.float64)
+    step = delta / div
+    if step == 0:
+        y /= div
+        y *= delta
+    else:
+        y *= step
+    y += start
+    y[-1] = stop
+    return y
 
 
 def _polyval(coeffs: np.ndarray, x) -> np.ndarray:
@@ -273,7 +291,7 @@ def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: flo
         return c2.residuals(xy.reshape(-1, 2))
 
     n = max(3, int(np.ceil((s1_hi - s1_lo) / step)) + 1)
-    ss = np.linspace(s1_lo, s1_hi, n)
+    ss = _linspace(s1_lo, s1_hi, n)
     gv = g(ss)
     sc = np.flatnonzero(np.sign(gv[:-1]) * np.sign(gv[1:]) <= 0)
     if len(sc) == 0:
