@@ -180,7 +180,7 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     thr = max(med + 5.0, med + 3.0 * mad, 0.3 * rmax)
     if rmax < 8.0:
         return None, "no seam: no dark line in the image"
-    mask_all = (ridge > thr).astype(np.uint8)
+    mask_all = cv2.threshold(ridge, thr, 1, cv2.THRESH_BINARY)[1]  # = (ridge > thr).astype(np.uint8) (uint8 ridge)
     # Cut the dark-line network at junctions and sharp bends, where the ridge's structure
     # tensor is not coherent: a side wall band or a contact shadow that touches the seam at
     # its end (an L or T) then becomes a component of its own.
