@@ -150,28 +150,6 @@ def fast_quantile(x: np.ndarray, q: float) -> float:
 _sum = np.add.reduce  # ndarray.sum without its Python wrapper
 
 
-def median_mad_u8(a: np.ndarray) -> tuple[float, float]:
-    """(median, median of |a - median|) of a uint8 array, exactly the values of
-    ``fast_median(a)`` and ``fast_median(np.abs(a.astype(np.float32) - median))`` (order
-    statistics of a 256-bin histogram; |value - median| is exact in float32), ~4x faster."""
-    cnt = np.bincount(np.asarray(a, dtype=np.uint8).reshape(-1), minlength=256)
-    n = int(a.size)
-    if n == 0:
-        return float("nan"), float("nan")
-    k = n // 2
-    vals = np.arange(256, dtype=np.float64)
-
-    def stat(cum, v):
-        if n % 2:
-            return float(v[int(np.searchsorted(cum, k, side="right"))])
-        return float(0.5 * (v[int(np.searchsorted(cum, k - 1, side="right"))] + v[int(np.searchsorted(cum, k, side="right"))]))
-
-    med = stat(np.cumsum(cnt), vals)
-    dev = np.abs(vals - med)
-    order = np.argsort(dev, kind="stable")
-    return med, stat(np.cumsum(cnt[order]), dev[order])
-
-
 def _vander(x: np.ndarray, n: int) -> np.ndarray:
     """np.vander(x, n) for a float64 vector (numpy's own steps, without the wrapper)."""
     v = np.empty((len(x), n))

@@ -175,8 +175,9 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     pad = cv2.copyMakeBorder(half, k, k, k, k, cv2.BORDER_REPLICATE)
     ridge = cv2.morphologyEx(pad, cv2.MORPH_BLACKHAT, se)[k:-k, k:-k]
     rmax = float(ridge.max())
-    med, mad = _fit.median_mad_u8(ridge[::4, ::4])  # of the uint8 values: their histogram
-    mad = mad * 1.4826 + 0.5
+    sub = ridge[::4, ::4].astype(np.float32)
+    med = float(_fit.fast_median(sub))
+    mad = float(_fit.fast_median(np.abs(sub - med))) * 1.4826 + 0.5
     thr = max(med + 5.0, med + 3.0 * mad, 0.3 * rmax)
     if rmax < 8.0:
         return None, "no seam: no dark line in the image"
