@@ -565,7 +565,7 @@ def fit_seam_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: f
             J[:, 4] = -(al * zl + ac * zc + ar * zr) / sig
             J[:, 5] = dc
             J[:, 6] = dc * s
-            J[:, 7] = dc * s * s if curvature else 0.0
+            J[:, 7] = J[:, 6] * s if curvature else 0.0  # = dc * s * s
             J[:, 8] = (al - ar) / (2 * sig)
             return J
 
@@ -624,16 +624,17 @@ def _fit_band(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: float, c
             return r, None
 
         def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            dc = -((G - A) * fl + (B - G) * fr) / sig
+            al, ar = (G - A) * fl, (B - G) * fr  # shared products (the same operations)
+            dc = -(al + ar) / sig
             J = np.empty((len(v), 8))
             J[:, 0] = 1 - Fl
             J[:, 1] = Fr
             J[:, 2] = Fl - Fr
-            J[:, 3] = -((G - A) * fl * zl + (B - G) * fr * zr) / sig
+            J[:, 3] = -(al * zl + ar * zr) / sig
             J[:, 4] = dc
             J[:, 5] = dc * s
-            J[:, 6] = dc * s * s if curvature else 0.0
-            J[:, 7] = ((G - A) * fl - (B - G) * fr) / (2 * sig)
+            J[:, 6] = J[:, 5] * s if curvature else 0.0  # = dc * s * s
+            J[:, 7] = (al - ar) / (2 * sig)
             return J
 
         return r, jacobian
