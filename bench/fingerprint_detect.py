@@ -21,8 +21,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from swpd.config import VisionSettings  # noqa: E402
-from swpd.vision import swp as vswp  # noqa: E402
+from swpd.config import VisionSettings
+from swpd.vision import swp as vswp
 
 FIELDS = ["swp_px", "initial_px", "corners_px", "ewp_px", "ewp_initial_px", "pixel_swp_px", "confidence",
           "factors", "ok", "reason", "source", "window", "closed"]
