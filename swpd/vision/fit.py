@@ -130,11 +130,38 @@ def fast_median(x: np.ndarray) -> float:
     if n == 0:
         return float("nan")
     k = n // 2
+    if n >= 2048:
+        h = _halves_histogram(a)
+        if h is not None:  # the same order statistics, from a histogram
+            cum, lo = h
+            v1 = (lo + int(np.searchsorted(cum, k, side="right"))) / 2
+            if n % 2:
+                return float(v1)
+            v0 = (lo + int(np.searchsorted(cum, k - 1, side="right"))) / 2
+            return float(0.5 * (v0 + v1))
     if n % 2:
         a.partition(k)
         return float(a[k])
     a.partition((k - 1, k))
     return float(0.5 * (a[k - 1] + a[k]))
+
+
+def _halves_histogram(a: np.ndarray):
+    """For a float64 array of multiples of 0.5 spanning < 4096 halves (the ridge map's grey
+    levels, their deviations from a median) with no -0.0: (cumulative counts of 2 a - lo, lo);
+    else None. np.partition is slow on such arrays (many equal keys); the histogram gives the
+    same order statistics exactly (the values are exact in float64)."""
+    b = a * 2.0
+    lo, hi = float(b.min()), float(b.max())
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= 4096:
+        return None
+    bi = b.astype(np.int64)
+    if not _all(bi == b):
+        return None
+    if lo <= 0 and np.any(np.signbit(b) & (b == 0)):  # -0.0 would come back as +0.0
+        return None
+    lo = int(lo)
+    return np.cumsum(np.bincount(bi - lo)), lo
 
 
 def fast_quantile(x: np.ndarray, q: float) -> float:
