@@ -16,6 +16,9 @@ no interpolation bias enters; the blur is a free parameter.
 
 from __future__ import annotations
 
+import functools
+import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,9 +60,13 @@ class Curve:
     def normal(self) -> np.ndarray:
         return np.array([-self.direction[1], self.direction[0]])
 
+    @functools.cached_property
+    def _nrm(self) -> np.ndarray:  # ``normal``, built once (internal use: never modified)
+        return np.array([-self.direction[1], self.direction[0]])
+
     def to_frame(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d = np.asarray(xy, dtype=np.float64).reshape(-1, 2) - self.origin
-        return d @ self.direction, d @ self.normal
+        return d @ self.direction, d @ self._nrm
 
     def t_at(self, s: np.ndarray | float) -> np.ndarray:
         return _polyval(self.coeffs, (np.asarray(s, dtype=np.float64) - self.s_mean) / self.s_scale)
@@ -67,13 +74,15 @@ class Curve:
     def point_at(self, s: np.ndarray | float) -> np.ndarray:
         s = np.asarray(s, dtype=np.float64)
         t = self.t_at(s)
-        return self.origin + s[..., None] * self.direction + np.asarray(t)[..., None] * self.normal
+        return self.origin + s[..., None] * self.direction + np.asarray(t)[..., None] * self._nrm
 
     def tangent_at(self, s: float) -> np.ndarray:
         x = (s - self.s_mean) / self.s_scale
-        slope = float(np.polyval(np.polyder(self.coeffs), x)) / self.s_scale if len(self.coeffs) > 1 else 0.0
-        v = self.direction + slope * self.normal
-        return v / np.linalg.norm(v)
+        # np.polyval(np.polyder(coeffs), x) and np.linalg.norm, the same operations without wrappers
+        n = len(self.coeffs) - 1
+        slope = float(_polyval(self.coeffs[:-1] * np.arange(n, 0, -1), x)) / self.s_scale if n > 0 else 0.0
+        v = self.direction + slope * self._nrm
+        return v / math.sqrt(v.dot(v))
 
     def residuals(self, xy: np.ndarray) -> np.ndarray:
         s, t = self.to_frame(xy)
@@ -81,7 +90,25 @@ class Curve:
 
     def sample(self, s0: float, s1: float, step: float = 0.5) -> np.ndarray:
         n = max(2, int(np.ceil(abs(s1 - s0) / step)) + 1)
-        return self.point_at(np.linspace(s0, s1, n))
+        return self.point_at(_linspace(s0, s1, n))
+
+
+def _linspace(start: float, stop: float, num: int) -> np.ndarray:
+    """np.linspace(start, stop, num) for real scalars and num >= 2: numpy's own steps (arange,
+    times the step, plus start, the last sample set to stop), without the wrapper."""
+    start, stop = float(start), float(stop)
+    div = num - 1
+    delta = stop - start
+    y = np.arange(0, num, dtype=np.float64)
+    step = delta / div
+    if step == 0:
+        y /= div
+        y *= delta
+    else:
+        y *= step
+    y += start
+    y[-1] = stop
+    return y
 
 
 def _polyval(coeffs: np.ndarray, x) -> np.ndarray:
@@ -96,29 +123,81 @@ def _polyval(coeffs: np.ndarray, x) -> np.ndarray:
 
 def fast_median(x: np.ndarray) -> float:
     """Median of a 1-D array via one np.partition (np.median's overhead dominates on small arrays)."""
-    a = np.asarray(x, dtype=np.float64).ravel()
-    n = len(a)
+    # a private copy partitioned in place (np.partition's wrapper and its second copy cost more
+    # than the partition on the small arrays here); the order statistics are the same
+    a = np.array(x, dtype=np.float64).reshape(-1)
+    n = a.shape[0]
     if n == 0:
         return float("nan")
     k = n // 2
-    part = np.partition(a, (k - 1, k) if n % 2 == 0 and n > 1 else k)
-    return float(part[k]) if n % 2 else float(0.5 * (part[k - 1] + part[k]))
+    if n >= 2048:
+        h = _halves_histogram(a)
+        if h is not None:  # the same order statistics, from a histogram
+            cum, lo = h
+            v1 = (lo + int(np.searchsorted(cum, k, side="right"))) / 2
+            if n % 2:
+                return float(v1)
+            v0 = (lo + int(np.searchsorted(cum, k - 1, side="right"))) / 2
+            return float(0.5 * (v0 + v1))
+    if n % 2:
+        a.partition(k)
+        return float(a[k])
+    a.partition((k - 1, k))
+    return float(0.5 * (a[k - 1] + a[k]))
+
+
+def _halves_histogram(a: np.ndarray):
+    """For a float64 array of multiples of 0.5 spanning < 4096 halves (the ridge map's grey
+    levels, their deviations from a median) with no -0.0: (cumulative counts of 2 a - lo, lo);
+    else None. np.partition is slow on such arrays (many equal keys); the histogram gives the
+    same order statistics exactly (the values are exact in float64)."""
+    b = a * 2.0
+    lo, hi = float(b.min()), float(b.max())
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= 4096:
+        return None
+    bi = b.astype(np.int64)
+    if not _all(bi == b):
+        return None
+    if lo <= 0 and np.any(np.signbit(b) & (b == 0)):  # -0.0 would come back as +0.0
+        return None
+    lo = int(lo)
+    return np.cumsum(np.bincount(bi - lo)), lo
 
 
 def fast_quantile(x: np.ndarray, q: float) -> float:
     """The ``q``-th percentile (0..100, nearest rank) via one np.partition."""
-    a = np.asarray(x, dtype=np.float64).ravel()
-    if len(a) == 0:
+    a = np.array(x, dtype=np.float64).reshape(-1)
+    if a.shape[0] == 0:
         return float("nan")
-    k = int(round(q / 100.0 * (len(a) - 1)))
-    return float(np.partition(a, k)[k])
+    k = int(round(q / 100.0 * (a.shape[0] - 1)))
+    a.partition(k)
+    return float(a[k])
+
+
+_sum = np.add.reduce  # ndarray.sum without its Python wrapper
+
+
+def _vander(x: np.ndarray, n: int) -> np.ndarray:
+    """np.vander(x, n) for a float64 vector (numpy's own steps, without the wrapper)."""
+    v = np.empty((len(x), n))
+    tmp = v[:, ::-1]
+    tmp[:, 0] = 1
+    if n > 1:
+        tmp[:, 1:] = x[:, None]
+        np.multiply.accumulate(tmp[:, 1:], out=tmp[:, 1:], axis=1)
+    return v
 
 
 def _principal_frame(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    mu = (p * w[:, None]).sum(0) / w.sum()
+    sw = _sum(w)  # = w.sum()
+    mu = _sum(p * w[:, None], axis=0) / sw
     d = p - mu
-    cov = (d * w[:, None]).T @ d / w.sum()
-    evals, evecs = np.linalg.eigh(cov)
+    cov = (d * w[:, None]).T @ d / sw
+    # np.linalg.eigh's own kernel (its wrapper costs more than the 2x2 problem); a result that
+    # is not finite goes through np.linalg.eigh for its error
+    evals, evecs = _eigh_lo(cov, signature="d->dd")
+    if not (_isfinite(evals).all() and _isfinite(evecs).all()):
+        evals, evecs = np.linalg.eigh(cov)
     u = evecs[:, 1]
     if u[0] < 0 or (u[0] == 0 and u[1] < 0):
         u = -u
@@ -143,15 +222,17 @@ def fit_curve(
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
-    good = np.all(np.isfinite(p), axis=1) & np.isfinite(w) & (w > 0)
-    if good.sum() < 3:
+    fin = _isfinite(p)
+    good = fin[:, 0] & fin[:, 1] & _isfinite(w) & (w > 0)  # = np.all(np.isfinite(p), axis=1) & ...
+    n_good = np.count_nonzero(good)  # (= good.sum(), cheaper)
+    if n_good < 3:
         return None
     if direction is None or origin is None:
-        mu, u = _principal_frame(p[good], w[good])
+        mu, u = _principal_frame(p, w) if n_good == len(p) else _principal_frame(p[good], w[good])
         origin = mu if origin is None else np.asarray(origin, dtype=np.float64)
         direction = u if direction is None else direction
     u = np.asarray(direction, dtype=np.float64)
-    u = u / np.linalg.norm(u)
+    u = u / math.sqrt(u.dot(u))  # = np.linalg.norm(u) (the same dot and sqrt)
     o = np.asarray(origin, dtype=np.float64)
     nrm = np.array([-u[1], u[0]])
     d = p - o
@@ -160,38 +241,44 @@ def fit_curve(
     coeffs = np.array([0.0])
     s_mean, s_scale = 0.0, 1.0
     for _ in range(max(1, iterations)):
-        m = int(inl.sum())
+        m = np.count_nonzero(inl)
         if m < 3:
             return None
-        span = np.ptp(s[inl])
+        si = s[inl]
+        span = si.max() - si.min()  # = np.ptp
         deg = int(min(degree, max(0, m // 4 - 1), 1 if span < 6 else degree))
         deg = max(deg, 0)
         # centred, scaled abscissa keeps the normal equations well conditioned
         sc = max(span / 2, 1.0)
-        sm = s[inl].mean()
-        x = (s[inl] - sm) / sc
+        sm = _sum(si) / len(si)  # = si.mean() (its sum and division)
+        x = (si - sm) / sc
         ww = np.sqrt(w[inl])
-        V = np.vander(x, deg + 1)
+        V = _vander(x, deg + 1)
         Vw = V * ww[:, None]
-        # normal equations A = (B^T B)^-1 B^T Y (eq. 1), well conditioned on the scaled abscissa
+        # normal equations A = (B^T B)^-1 B^T Y (eq. 1), well conditioned on the scaled abscissa;
+        # np.linalg.solve's kernel with its error mode (an invalid result -> lstsq), no wrapper
+        tw = t[inl] * ww
         try:
-            a = np.linalg.solve(Vw.T @ Vw, Vw.T @ (t[inl] * ww))
-        except np.linalg.LinAlgError:
-            a, *_ = np.linalg.lstsq(Vw, t[inl] * ww, rcond=None)
+            with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+                a = _solve1(Vw.T @ Vw, Vw.T @ tw, signature="dd->d")
+        except FloatingPointError:
+            a, *_ = np.linalg.lstsq(Vw, tw, rcond=None)
         coeffs, s_mean, s_scale = a, sm, sc
         r = t - _polyval(coeffs, (s - sm) / sc)
         ri = r[inl]
         sigma = 1.4826 * fast_median(np.abs(ri - fast_median(ri))) if m > 3 else float(np.std(ri))
         tol = max(reject * sigma, min_tol_px)
         new = good & (np.abs(r) <= tol)
-        if np.array_equal(new, inl):
+        if _all(new == inl):  # = np.array_equal
             break
         inl = new
-    if inl.sum() < 3:
+    n_in = int(inl.sum())
+    if n_in < 3:
         return None
-    ri = (t - _polyval(coeffs, (s - s_mean) / s_scale))[inl]
-    rms = float(np.sqrt(np.mean(ri**2)))
-    return Curve(o, u, coeffs, (float(s[inl].min()), float(s[inl].max())), rms, int(inl.sum()), inl, float(s_mean), float(s_scale))
+    ri = r[inl]  # r is the last fit's residual: (t - f((s - s_mean) / s_scale))
+    rms = float(np.sqrt(_sum(ri**2) / len(ri)))  # = np.mean
+    si = s[inl]
+    return Curve(o, u, coeffs, (float(si.min()), float(si.max())), rms, n_in, inl, float(s_mean), float(s_scale))
 
 
 def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: float = 0.5) -> np.ndarray | None:
@@ -209,7 +296,7 @@ def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: flo
         return c2.residuals(xy.reshape(-1, 2))
 
     n = max(3, int(np.ceil((s1_hi - s1_lo) / step)) + 1)
-    ss = np.linspace(s1_lo, s1_hi, n)
+    ss = _linspace(s1_lo, s1_hi, n)
     gv = g(ss)
     sc = np.flatnonzero(np.sign(gv[:-1]) * np.sign(gv[1:]) <= 0)
     if len(sc) == 0:
@@ -217,11 +304,35 @@ def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: flo
     mid = 0.5 * (s1_lo + s1_hi)
     i = sc[np.argmin(np.abs(ss[sc] - mid))]
     a, b, ga, gb = ss[i], ss[i + 1], gv[i], gv[i + 1]
+    # g at one s for the secant steps: the element-wise operations of point_at, to_frame and
+    # t_at on Python floats (the same IEEE operations in the same order), numpy's matmul (as in
+    # to_frame, on the same (1, 2) array) for the two projections
+    k1, k2 = c1.coeffs.tolist(), c2.coeffs.tolist()
+    o1x, o1y = c1.origin.tolist()
+    u1x, u1y = c1.direction.tolist()
+    n1x, n1y = c1._nrm.tolist()
+    o2x, o2y = c2.origin.tolist()
+    u2, n2 = c2.direction, c2._nrm
+    m1, sc1, m2, sc2 = c1.s_mean, c1.s_scale, c2.s_mean, c2.s_scale
+
+    def g1(sv: float) -> float:
+        x = (sv - m1) / sc1
+        t1 = x * 0.0 + k1[0]
+        for c in k1[1:]:
+            t1 = t1 * x + c
+        d = np.array([[o1x + sv * u1x + t1 * n1x - o2x, o1y + sv * u1y + t1 * n1y - o2y]])
+        s2 = float((d @ u2)[0])
+        x = (s2 - m2) / sc2
+        t2 = x * 0.0 + k2[0]
+        for c in k2[1:]:
+            t2 = t2 * x + c
+        return float((d @ n2)[0]) - t2
+
     for _ in range(6):
         if gb == ga:
             break
         m = b - gb * (b - a) / (gb - ga)
-        gm = float(g(np.array([m]))[0])
+        gm = g1(float(m))
         a, ga, b, gb = b, gb, m, gm
         if abs(gm) < 1e-6:
             break
@@ -258,6 +369,38 @@ _AS_K = 0.3275911 / _SQRT2
 _clip = np._core.umath.clip
 _solve1 = np.linalg._umath_linalg.solve1
 _isfinite = np.isfinite
+_eigh_lo = np.linalg._umath_linalg.eigh_lo
+_all = np.logical_and.reduce  # ndarray.all without its Python wrapper
+_lstsq = np.linalg._umath_linalg.lstsq
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def lstsq_solution(a: np.ndarray, b: np.ndarray, rcond: float | None = None) -> tuple[np.ndarray, int]:
+    """(x, rank) of ``np.linalg.lstsq(a, b, rcond)`` for a float64 (m, n) ``a``, m > 0, and a 1-D
+    ``b``: its LAPACK kernel and error mode without the wrapper (the same values)."""
+    if rcond is None:
+        rcond = _EPS * max(a.shape)
+    try:
+        with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+            x, _, rank, _ = _lstsq(a, b[:, None], rcond, signature="ddd->ddid")
+    except FloatingPointError:
+        raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares") from None
+    return x[:, 0].copy(), int(rank)
+
+
+def polyfit_line(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``np.polyfit(x, y, 1)`` (the same operations: scaled Vandermonde matrix, lstsq) for
+    non-empty 1-D x, y, without its wrapper and checks."""
+    x = np.asarray(x) + 0.0
+    y = np.asarray(y) + 0.0
+    lhs = np.vander(x, 2)
+    scale = np.sqrt((lhs * lhs).sum(axis=0))
+    lhs /= scale
+    c, rank = lstsq_solution(lhs, y, len(x) * _EPS)
+    c = (c.T / scale).T
+    if rank != 2:
+        warnings.warn("Polyfit may be poorly conditioned", np.exceptions.RankWarning, stacklevel=2)
+    return c
 
 
 def normal_cdf(z: np.ndarray) -> np.ndarray:
@@ -273,33 +416,41 @@ def _pdf(z: np.ndarray) -> np.ndarray:
     return _INV_SQRT2PI * np.exp(-0.5 * z * z)
 
 
+# _cdf_pdf's constants as 0-d arrays and its ufuncs called with a positional ``out``: numpy
+# converts a Python float operand on every call (~40 % of a small in-place operation's time)
+_mul, _add, _sub, _div, _exp, _abs, _copysign = np.multiply, np.add, np.subtract, np.divide, np.exp, np.absolute, np.copysign
+_C_M05, _C_ONE, _C_HALF = np.array(-0.5), np.array(1.0), np.array(0.5)
+_C_K, _C_INV = np.array(_AS_K), np.array(_INV_SQRT2PI)
+_C_A1, _C_A2, _C_A3, _C_A4, _C_A5 = (np.array(a) for a in (1.061405429, 1.453152027, 1.421413741, 0.284496736, 0.254829592))
+
+
 def _cdf_pdf(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(normal_cdf(z), pdf(z)) sharing the one exp (the fits need both at every step)."""
     # in place, the same operations in the same order as the plain expressions
     # e = exp(-0.5 z^2), t = 1 / (1 + k |z|), y = 1 - poly(t) t e (no temporaries: it runs ~75x per image)
     z = np.asarray(z, dtype=np.float64)
-    e = z * -0.5
-    e *= z
-    np.exp(e, out=e)
-    t = np.abs(z)
-    t *= _AS_K
-    t += 1.0
-    np.divide(1.0, t, out=t)
-    y = t * 1.061405429
-    y -= 1.453152027
-    y *= t
-    y += 1.421413741
-    y *= t
-    y -= 0.284496736
-    y *= t
-    y += 0.254829592
-    y *= t
-    y *= e
-    np.subtract(1.0, y, out=y)
-    np.copysign(y, z, out=y)
-    y *= 0.5
-    y += 0.5
-    e *= _INV_SQRT2PI
+    e = _mul(z, _C_M05)  # z * -0.5
+    _mul(e, z, e)
+    _exp(e, e)
+    t = _abs(z)
+    _mul(t, _C_K, t)
+    _add(t, _C_ONE, t)
+    _div(_C_ONE, t, t)  # 1 / t
+    y = _mul(t, _C_A1)
+    _sub(y, _C_A2, y)
+    _mul(y, t, y)
+    _add(y, _C_A3, y)
+    _mul(y, t, y)
+    _sub(y, _C_A4, y)
+    _mul(y, t, y)
+    _add(y, _C_A5, y)
+    _mul(y, t, y)
+    _mul(y, e, y)
+    _sub(_C_ONE, y, y)  # 1 - y
+    _copysign(y, z, y)
+    _mul(y, _C_HALF, y)
+    _add(y, _C_HALF, y)
+    _mul(e, _C_INV, e)
     return y, e
 
 
@@ -319,30 +470,34 @@ def _levenberg_marquardt(fun, p0, lo, hi, iterations=12, lam=1e-2):
     r, J = fun(p, True)
     if callable(J):
         J = J()
-    cost = float(r @ r)
+    cost = float(r.dot(r))  # (ndarray.dot: the same BLAS dot as r @ r, less dispatch)
     n = len(p)
+    M = np.empty((n, n))
+    M_diag = M.reshape(-1)[:: n + 1]  # a view of M's diagonal
     # np.linalg.solve's own kernel without its per-call wrapper and errstate: a singular
     # system comes back non-finite (the residuals and Jacobians here are always finite, the
     # parameters clipped to finite bounds), which is where np.linalg.solve raises LinAlgError
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         for _ in range(iterations):
-            JtJ = J.T @ J
-            g = -(J.T @ r)
+            Jt = J.T
+            JtJ = Jt.dot(J)  # = J.T @ J (the same BLAS syrk call, less dispatch)
+            g = -Jt.dot(r)
             diag = JtJ.diagonal().copy()
             diag[diag <= 0] = 1e-9
             improved = False
             rel = 0.0
             for _ in range(6):
-                # JtJ + lam diag(diag): only the diagonal changes (off it, x + 0.0 == x)
-                M = JtJ.copy()
-                M.reshape(-1)[:: n + 1] += lam * diag
+                # JtJ + lam diag(diag): only the diagonal changes (off it, x + 0.0 == x);
+                # in one buffer (the kernel copies its input)
+                np.copyto(M, JtJ)
+                M_diag += lam * diag
                 step = _solve1(M, g, signature="dd->d")
-                if not _isfinite(step).all():
+                if not _all(_isfinite(step)):
                     lam *= 10
                     continue
                 pn = _clip(p + step, lo, hi)
                 rn, Jn = fun(pn, True)
-                cn = float(rn @ rn)
+                cn = float(rn.dot(rn))
                 if cn < cost:
                     rel = (cost - cn) / max(cost, 1e-12)
                     p, cost, r, J = pn, cn, rn, (Jn() if callable(Jn) else Jn)
@@ -376,6 +531,9 @@ class SeamProfile:
     converged: bool
 
     def centre(self, s):
+        if isinstance(s, (float, np.floating)):  # one point: the same operations on Python floats
+            c0, c1, c2 = self.c.tolist()
+            return np.float64(c0 + c1 * s + c2 * (s * s))
         return self.c[0] + self.c[1] * s + self.c[2] * np.asarray(s) ** 2
 
     @property
@@ -409,7 +567,7 @@ def fit_seam_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: f
         lo[7] = hi[7] = 0.0
 
     def fun(p, jac=True):
-        A, B, G1, G2, sig, c0, c1, c2, w = p
+        A, B, G1, G2, sig, c0, c1, c2, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         c = c0 + c1 * s + c2 * s * s
         # the three edges' z in one array: one _cdf_pdf call (the same element-wise operations)
         Z = np.empty((3, len(v)))
@@ -434,7 +592,7 @@ def fit_seam_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: f
             J[:, 4] = -(al * zl + ac * zc + ar * zr) / sig
             J[:, 5] = dc
             J[:, 6] = dc * s
-            J[:, 7] = dc * s * s if curvature else 0.0
+            J[:, 7] = J[:, 6] * s if curvature else 0.0  # = dc * s * s
             J[:, 8] = (al - ar) / (2 * sig)
             return J
 
@@ -477,7 +635,7 @@ def _fit_band(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: float, c
         lo[6] = hi[6] = 0.0
 
     def fun(p, jac=True):
-        A, B, G, sig, c0, c1, c2, w = p
+        A, B, G, sig, c0, c1, c2, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         c = c0 + c1 * s + c2 * s * s
         Z = np.empty((2, len(v)))
         zl, zr = Z
@@ -493,16 +651,17 @@ def _fit_band(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: float, c
             return r, None
 
         def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            dc = -((G - A) * fl + (B - G) * fr) / sig
+            al, ar = (G - A) * fl, (B - G) * fr  # shared products (the same operations)
+            dc = -(al + ar) / sig
             J = np.empty((len(v), 8))
             J[:, 0] = 1 - Fl
             J[:, 1] = Fr
             J[:, 2] = Fl - Fr
-            J[:, 3] = -((G - A) * fl * zl + (B - G) * fr * zr) / sig
+            J[:, 3] = -(al * zl + ar * zr) / sig
             J[:, 4] = dc
             J[:, 5] = dc * s
-            J[:, 6] = dc * s * s if curvature else 0.0
-            J[:, 7] = ((G - A) * fl - (B - G) * fr) / (2 * sig)
+            J[:, 6] = J[:, 5] * s if curvature else 0.0  # = dc * s * s
+            J[:, 7] = (al - ar) / (2 * sig)
             return J
 
         return r, jacobian
@@ -567,12 +726,11 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     out = v[s > b0 + 1.5]
     P0 = float(fast_median(inn)) if len(inn) else float(v.mean())
     T0 = float(fast_median(out)) if len(out) else float(v.mean())
-    tspan = max(np.ptp(t), 1.0)
 
     def single(p, jac=True):
         # levels are linear ramps in s on each side (a contact shadow on the table, shading
         # towards the edge): constant levels would pull the step towards the ramp
-        P, T, sig, c0, c1, gP, gT = p
+        P, T, sig, c0, c1, gP, gT = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         e = c0 + c1 * t
         d = s - e
         z = d / sig
@@ -585,12 +743,14 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
 
         def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
             J = np.empty((len(v), 7))
-            J[:, 0] = 1 - F
+            omF = 1 - F
+            q = -(outer - inner) * f  # shared by columns 2 and 3 (the same operations)
+            J[:, 0] = omF
             J[:, 1] = F
-            J[:, 2] = -(outer - inner) * f * z / sig
-            J[:, 3] = -(outer - inner) * f / sig - gP * (1 - F) - gT * F
+            J[:, 2] = q * z / sig
+            J[:, 3] = q / sig - gP * omF - gT * F
             J[:, 4] = J[:, 3] * t
-            J[:, 5] = d * (1 - F)
+            J[:, 5] = d * omF
             J[:, 6] = d * F
             return J
 
@@ -614,7 +774,7 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
             continue
 
         def dbl(p, jac=True):
-            P, W, T, sig, c0, c1, hgt, sig2, gT = p
+            P, W, T, sig, c0, c1, hgt, sig2, gT = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
             e1 = c0 + c1 * t
             d1 = s - e1
             d2 = d1 - hgt
@@ -633,12 +793,14 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
                 J[:, 0] = 1 - F1
                 J[:, 1] = F1 - F2
                 J[:, 2] = F2
-                J[:, 3] = -(W - P) * f1 * z1 / sig
-                de2 = -(far - W) * f2 / sig2 - gT * F2  # d r / d e2
-                J[:, 4] = -(W - P) * f1 / sig + de2
+                q1 = -(W - P) * f1  # shared products (the same operations)
+                q2 = -(far - W) * f2
+                J[:, 3] = q1 * z1 / sig
+                de2 = q2 / sig2 - gT * F2  # d r / d e2
+                J[:, 4] = q1 / sig + de2
                 J[:, 5] = J[:, 4] * t
                 J[:, 6] = de2
-                J[:, 7] = -(far - W) * f2 * z2 / sig2
+                J[:, 7] = q2 * z2 / sig2
                 J[:, 8] = d2 * F2
                 return J
 
@@ -814,10 +976,10 @@ def band_edge_blurs(s: np.ndarray, t: np.ndarray, values: np.ndarray, band: Seam
     p0 = np.array([band.level_neg, band.level_pos, band.level_gap, band.blur, band.blur, c[0], c[1], band.width])
     lo = np.array([-50, -50, -50, 0.3, 0.3, c[0] - 3, -1.0, 0.0])
     hi = np.array([320, 320, 320, 4.0, 4.0, c[0] + 3, 1.0, 40.0])
-    p0 = np.clip(p0, lo, hi)
+    p0 = _clip(p0, lo, hi)
 
     def fun(p, jac=True):
-        A, B, G, s1, s2, c0, c1, w = p
+        A, B, G, s1, s2, c0, c1, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
         cc = c0 + c1 * s + c[2] * s * s
         Z = np.empty((2, len(v)))
         zl, zr = Z

@@ -88,6 +88,7 @@ by the bench scenes; a tee's thin-line pass costs ~10 ms more.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 
@@ -238,7 +239,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     thr = max(med + 5.0, med + 3.0 * mad, (0.3 if scale == 2 else 0.0) * rmax)
     if rmax < 8.0:
         return None, "no seam: no dark line in the image"
-    mask_all = (ridge > thr).astype(np.uint8)
+    mask_all = cv2.threshold(ridge, thr, 1, cv2.THRESH_BINARY)[1]  # = (ridge > thr).astype(np.uint8) (uint8 ridge)
     # Cut the dark-line network at junctions and sharp bends, where the ridge's structure
     # tensor is not coherent: a side wall band or a contact shadow that touches the seam at
     # its end (an L or T) then becomes a component of its own.
@@ -249,13 +250,13 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     mx, my = nz[:, 0].astype(np.intp), nz[:, 1].astype(np.intp)
     mx_px, my_px = mx, my  # (mx, my are reused for the components' centroids below)
     # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only
-    rf = ridge.astype(np.float32)
-    hh, ww = rf.shape
+    # (flat indices, np.take: the same values as 2-D fancy indexing, half the time)
+    hh, ww = ridge.shape
     oy, ox = np.mgrid[-2:3, -2:3]
-    ny = np.clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2)
-    nx = np.clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
-    gx = rf[ny, nx + 1] - rf[ny, nx - 1]
-    gy = rf[ny + 1, nx] - rf[ny - 1, nx]
+    nyx = _fit._clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2) * ww + _fit._clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
+    rf = ridge.reshape(-1)
+    gx = rf.take(nyx + 1).astype(np.float32) - rf.take(nyx - 1)
+    gy = rf.take(nyx + ww).astype(np.float32) - rf.take(nyx - ww)
     a_, b_, c_ = (gx * gx).sum(1), (gy * gy).sum(1), (gx * gy).sum(1)
     coherent = np.sqrt((a_ - b_) ** 2 + 4 * c_ * c_) > 0.45 * (a_ + b_ + 1e-6)
     mask = np.zeros_like(mask_all)
@@ -489,8 +490,10 @@ def _pixels_box(shape, centre, half: float):
     y1 = min(h, int(np.ceil(centre[1] + half)) + 1)
     if x1 <= x0 or y1 <= y0:
         return None
-    yy, xx = np.mgrid[y0:y1, x0:x1]
-    return x0, y0, x1, y1, xx.ravel().astype(np.float64), yy.ravel().astype(np.float64)
+    # = np.mgrid[y0:y1, x0:x1] raveled, as float64
+    xx = np.tile(np.arange(x0, x1, dtype=np.float64), y1 - y0)
+    yy = np.repeat(np.arange(y0, y1, dtype=np.float64), x1 - x0)
+    return x0, y0, x1, y1, xx, yy
 
 
 def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
@@ -502,14 +505,14 @@ def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
         sg, tu = _local(ch, o, u, nrm)
         tau = tu * side
         m = (tau > hw + 1.0) & (tau < hw + 30.0) & (sg > -WALL_MAX_PX - 12) & (sg < 14)
-        if m.sum() < 5:
+        if np.count_nonzero(m) < 5:
             continue
         tt, ss = tau[m], sg[m]
-        if np.ptp(tt) < 5.0:
+        if tt.max() - tt.min() < 5.0:  # np.ptp
             continue
         # a crossing edge runs mostly across the seam direction
         A = np.vstack([tt, np.ones_like(tt)]).T
-        coef, res, *_ = np.linalg.lstsq(A, ss, rcond=None)
+        coef, _ = _fit.lstsq_solution(A, ss)  # = np.linalg.lstsq(A, ss, rcond=None)[0]
         if abs(coef[0]) > 2.5:
             continue
         resid = ss - A @ coef
@@ -799,9 +802,9 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         sb, _ = bc.to_frame(o[None])
         pts = bc.point_at(np.array([float(sb[0]) - 6, float(sb[0]), float(sb[0]) + 6]))
         sg, tu = _local(pts, o, u, nrm)
-        if np.ptp(tu) < 1e-6:
+        if tu.max() - tu.min() < 1e-6:  # np.ptp
             return None
-        b1, b0 = np.polyfit(tu, sg, 1)
+        b1, b0 = _fit.polyfit_line(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
     box = _pixels_box(grey_f.shape, o, 18 if light else 26)
@@ -869,7 +872,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         corners_loc[side] = (sig, tau)
     for side in (-1, 1):  # a corner must come out finite and near the initial SWP
         sg_c, tu_c = corners_loc[side]
-        if not (np.isfinite(sg_c) and np.isfinite(tu_c)) or abs(sg_c) > 12 or abs(tu_c) > hw + 12:
+        if not (math.isfinite(sg_c) and math.isfinite(tu_c)) or abs(sg_c) > 12 or abs(tu_c) > hw + 12:
             return None
     cw = {s: o + corners_loc[s][0] * u + corners_loc[s][1] * nrm for s in (-1, 1)}
     # The occlusion test (its walk samples whole pixels, tuned on the plain fits) starts from
@@ -887,15 +890,15 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         q_side[side] = float(np.exp(-((st.rms / cst / 0.12) ** 2)))
         q.append(q_side[side])
         conts.append(cst)
-    fit_q = float(np.clip(np.prod(q) ** (1 / len(q)) * 1.15, 0, 1))
+    fit_q = float(min(max(np.prod(q) ** (1 / len(q)) * 1.15, 0), 1))  # np.clip's value
     noise = _noise_sigma_patch(vals)
-    contrast_q = float(np.clip(min(seam_contrast * max(wfit, 1.0), min(conts)) / (6 * noise + 1e-3), 0, 1))
+    contrast_q = float(min(max(min(seam_contrast * max(wfit, 1.0), min(conts)) / (6 * noise + 1e-3), 0), 1))  # np.clip's value
     dt = corners_loc[1][1] - corners_loc[-1][1]
     sym_q = float(np.exp(-(((dt - wfit) / 1.5) ** 2)))
     bdirs = {}
     for side in (-1, 1):
         d = res[side][1] * u + nrm
-        bdirs[side] = side * d / np.linalg.norm(d)
+        bdirs[side] = side * d / math.sqrt(d.dot(d))  # = np.linalg.norm(d)
     # The two plates' top edges meet the seam at the same point in a butt or V joint: their
     # lines, fitted on each side, agree at the seam. A lap's upper plate (a tee's web) stands
     # above the lower plate: its top edge is displaced along the seam by the step's height.
@@ -1068,7 +1071,8 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     line = corner[None, :] + dist[:, None] * bdir[None, :]
     inside = line - 4.0 * u_out
     outside = line + 10.0 * u_out
-    ok = np.all((inside >= 0) & (inside <= [w - 1, h - 1]) & (outside >= 0) & (outside <= [w - 1, h - 1]), axis=1)
+    lim = np.array([w - 1, h - 1])
+    ok = np.all((inside >= 0) & (inside <= lim) & (outside >= 0) & (outside <= lim), axis=1)
     n_ok = int(np.argmin(ok)) if not ok.all() else len(ok)
     if n_ok < 12:
         return 1.0
@@ -1077,8 +1081,8 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     vin = grey_f[ii[:, 1], ii[:, 0]].astype(np.float64)
     vout = grey_f[oo[:, 1], oo[:, 0]].astype(np.float64)
     k = np.ones(3) / 3
-    vin = np.convolve(np.pad(vin, 1, mode="edge"), k, mode="valid")
-    vout = np.convolve(np.pad(vout, 1, mode="edge"), k, mode="valid")
+    vin = np.convolve(np.concatenate((vin[:1], vin, vin[-1:])), k, mode="valid")  # edge padding
+    vout = np.convolve(np.concatenate((vout[:1], vout, vout[-1:])), k, mode="valid")
     plate = float(_fit.fast_median(vin[:5]))
     beyond = float(_fit.fast_median(vout[:5]))
     contrast = abs(plate - beyond)
@@ -1101,20 +1105,22 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
         tail = line[j : j + 15]
         sign = np.sign(beyond - plate)
         best = 0.0
-        for k in (-4.0, -2.0, 0.0, 2.0, 4.0):
-            a = np.round(tail + (k - 2.5) * u_out).astype(int)
-            b = np.round(tail + (k + 2.5) * u_out).astype(int)
-            okk = np.all((a >= 0) & (a <= [w - 1, h - 1]) & (b >= 0) & (b <= [w - 1, h - 1]), axis=1)
-            if okk.sum() < 8:
+        # the five offsets at once, (5, len(tail)) arrays; out-of-image samples are dropped per offset
+        offs = np.array([-4.0, -2.0, 0.0, 2.0, 4.0])[:, None, None]
+        a = np.round(tail[None] + (offs - 2.5) * u_out).astype(int)
+        b = np.round(tail[None] + (offs + 2.5) * u_out).astype(int)
+        okk = np.all((a >= 0) & (a <= lim) & (b >= 0) & (b <= lim), axis=2)
+        a, b = _fit._clip(a, 0, lim), _fit._clip(b, 0, lim)  # (np.clip's ufunc)
+        steps = (grey_f[b[..., 1], b[..., 0]].astype(np.float64) - grey_f[a[..., 1], a[..., 0]].astype(np.float64)) * sign
+        for ok_k, step in zip(okk, steps):
+            if ok_k.sum() < 8:
                 continue
-            a, b = a[okk], b[okk]
-            step = (grey_f[b[:, 1], b[:, 0]].astype(np.float64) - grey_f[a[:, 1], a[:, 0]].astype(np.float64)) * sign
-            best = max(best, float(_fit.fast_median(step)))
+            best = max(best, float(_fit.fast_median(step[ok_k])))
         rest = min(best, float(_fit.fast_median(np.abs(tail_in - tail_out))))
     else:
         rest = float(_fit.fast_median(np.abs(tail_in - tail_out)))
     ratio = rest / contrast
-    return float(np.clip(1.0 - (ratio - 0.08) / 0.1, 0.05, 1.0))
+    return float(min(max(1.0 - (ratio - 0.08) / 0.1, 0.05), 1.0))  # np.clip's value
 
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:
@@ -1203,10 +1209,14 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     an = Analysis(det, grey)
     h, w = grey.shape
     probe = grey[::4, ::4]
-    if float(np.mean(probe >= 254)) > 0.6:
+    if np.count_nonzero(probe >= 254) / probe.size > 0.6:  # = np.mean (an exact count)
         _fail(det, "saturated image", t0)
         return an
-    std = float(probe.std())
+    # OpenCV's standard deviation (~5x faster) decides unless it is within 1e-6 of the limit,
+    # numpy's then (the two differ by rounding only, ~1e-12 relative)
+    std = float(cv2.meanStdDev(probe)[1][0, 0])
+    if abs(std - 2.0) < 1e-6:
+        std = float(probe.std())
     if std < 2.0:
         _fail(det, "blank image (no contrast)", t0)
         return an
