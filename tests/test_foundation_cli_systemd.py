@@ -64,6 +64,22 @@ def test_config_error_is_one_line_exit_2(capsys):
     assert capsys.readouterr().err.strip() == "swpd run: x.yaml: plc.port: expected a value in [0, 65535], got 70000"
 
 
+def test_closed_pipe_is_quiet():
+    # `swpd ... | head -c 1`: the reader closes the pipe while the command still writes (1 MB,
+    # far more than a pipe holds), so the write fails with EPIPE; no traceback, exit 141.
+    writer = (
+        "import argparse, sys; from swpd import cli; "
+        "loud = lambda args: [print('x' * 999) for _ in range(1000)] and 0; "
+        "sys.exit(cli.run(argparse.Namespace(command='detect', _main=loud)))"
+    )
+    r = subprocess.run(
+        ["bash", "-c", f'{sys.executable} -c "{writer}" | head -c 1; echo " ${{PIPESTATUS[0]}}"'],
+        capture_output=True, text=True, timeout=60, cwd=ROOT,
+    )
+    assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
+    assert r.stdout == "x 141\n"
+
+
 def unit() -> configparser.ConfigParser:
     cp = configparser.ConfigParser(strict=False, interpolation=None)
     cp.optionxform = str  # keys are case-sensitive in unit files
