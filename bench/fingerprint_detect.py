@@ -5,7 +5,7 @@ every ``*.npz`` in a folder of rendered pairs (bench_detect.py --cache writes th
 every field of each ImageDetection, floats as repr(), to a JSON file; with --compare, reports
 the images whose fields differ from an earlier dump (exit status 1 if any).
 
-    .venv/bin/python bench/fingerprint_detect.py --cache /tmp/bcache out.json [--compare base.json]
+    .venv/bin/python bench/fingerprint_detect.py --cache /tmp/bcache out.json [--compare base.json] [--joint lap]
 """
 
 from __future__ import annotations
@@ -49,9 +49,10 @@ def main(argv=None) -> int:
     ap.add_argument("out", help="JSON file to write")
     ap.add_argument("--cache", required=True, help="folder of rendered pairs (*.npz with left / right)")
     ap.add_argument("--compare", help="an earlier dump to compare with")
+    ap.add_argument("--joint", default="auto", help="vision.joint for every image (default auto)")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
-    settings = VisionSettings()
+    settings = VisionSettings(joint=args.joint)
     res = {}
     for f in sorted(Path(args.cache).glob("*.npz")):
         z = np.load(f, allow_pickle=True)
