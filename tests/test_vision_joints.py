@@ -245,3 +245,33 @@ def test_tee_flange_side_is_the_crisp_top_edge_not_the_webs_end():
     det = detect_swp(r.right, S)
     assert det.ok and det.joint == "tee", det.reason
     assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["right"])) < 0.5
+
+
+def _view(name, distance, tilt, roll, seed):
+    """A bench_stereo case: the scene seen from another distance, tilt and roll."""
+    scene = sc.load_scene(name)
+    view = replace(scene.view, distance_mm=distance, tilt_deg=scene.view.tilt_deg + tilt, roll_deg=scene.view.roll_deg + roll)
+    return render.render_pair(scene, CALIB, sc.default_capture_pose(scene, CALIB, view), seed=seed)
+
+
+def test_seam_leaving_the_image_has_no_ewp_and_does_not_look_like_a_lap():
+    # 585 mm away the S-curve's far end lies 3 px outside the left image: the "boundary" there is
+    # partly the frame's edge. It gave an EWP at x = -0.45 whose 8.5 px jog refused the clean SWP
+    # as a butt joint (auto mode then analysed the butt seam as a lap, 0.54 px off).
+    r = _view("s-curve-steel", 585.131, 3.632, 0.415, seed=5)
+    assert r.truth["ewp_px"]["left"][0] < 0  # the premise: the EWP is outside the image
+    det = detect_swp(r.left, S)
+    assert det.ok and det.joint == "", det.reason
+    assert det.ewp_px is None
+    assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["left"])) < 0.3
+
+
+def test_occluded_butt_view_is_not_passed_off_as_a_lap():
+    # Refused as a butt joint for its fit and occlusion as well as its band: auto mode must not
+    # try it as a lap (which passed it at confidence 0.70, 7 px off the true SWP).
+    r = _view("occluded-s-curve-steel", 721.481, -4.664, 2.297, seed=4)
+    det = detect_swp(r.left, S)
+    if det.ok:
+        assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["left"])) < 1.0
+    else:
+        assert det.joint == "" and det.reason

@@ -109,6 +109,9 @@ __all__ = ["ImageDetection", "detect_swp", "detect_pair", "analyse"]
 #: for a stepped one (lap / tee). Bench at the SWP: butt and V joints <= 0.4 px; lap-steel's right
 #: views 1.7-1.8 px, its left views only 0.1-0.3 px (the step projects across the seam there).
 STEP_JOG_PX = 1.2
+#: A seam end (its point or a corner) closer than this to the image border is not located: the
+#: top-edge fits need the table beyond the edge (TOP_EDGE_STRIP_OUT_PX) plus the blur
+END_BORDER_MARGIN_PX = 8.0
 #: Edge-blur ratio above which a narrow band counts as asymmetric (a step face beside the crevice).
 #: A second line of defence behind the jog tests: lap-steel views reach 1.5-2.5, but butt gaps
 #: reach 1.56 too (line-steel, 48 cases), so only clear cases are refused.
@@ -623,7 +626,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         end.factors = {"fit": ref[2], "contrast": ref[3], "symmetry": ref[4]}
         end.jog = float(ref[7])
         end.confidence = float(np.prod(list(end.factors.values())))
-        return end
+        return _inside_image(end, grey.shape)
     win_edges = edges[wy0:wy1, wx0:wx1]
     # the paper's branch: broken edges near the SWP -> grey image + SUSAN
     gaps = []
@@ -786,7 +789,23 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         sat = float(np.mean(patch >= 250))
         end.factors["saturation"] = float(np.clip(1 - 4 * sat, 0, 1))
     end.confidence = float(np.prod(list(end.factors.values())))
-    return end
+    return _inside_image(end, grey.shape)
+
+
+def _inside_image(end: _End, shape) -> _End:
+    """``end``, or a failure when its point or a corner lies at the image border.
+
+    There the plate's edge runs out of the frame and the "boundary" fitted is partly the frame's
+    edge (bench_stereo: a seam leaving the image 3 px outside gave an "EWP" at x = -0.45 whose
+    jog of 8.5 px refused a clean SWP as a lap's).
+    """
+    h, w = shape[:2]
+    pts = [end.swp] + [c for c in (end.corners or []) if c is not None]
+    if min(min(p[0], p[1], w - 1 - p[0], h - 1 - p[1]) for p in pts) >= END_BORDER_MARGIN_PX:
+        return end
+    return _End(False, f"the seam's end ({end.swp[0]:.0f}, {end.swp[1]:.0f}) lies at the image border: the "
+                       "workpiece's edge there is not seen whole (move the camera to have it inside the image)",
+                initial=end.initial)
 
 
 def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = False):
@@ -1229,8 +1248,15 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     # boundary found (a tee's web face taken for the seam, its crevice too faint) as a tee. The
     # lap and tee analyses check their own signature (a step at either end; a wide web face),
     # so a butt or V joint refused for other reasons is not turned into one.
+    # A lap only when the band alone refused it: an occluded or misfitted butt view (other factors
+    # low too) looked at as a lap could pass (bench_stereo: an occluded S-curve view, 7 px off at
+    # confidence 0.70); the lap views' other factors are >= 0.79 on the bench.
     d = an.detection
-    alts = ("lap", "tee") if d.factors.get("band", 1.0) < 0.5 else (("tee",) if d.swp_px is None else ())
+    others = math.prod(v for k, v in d.factors.items() if k != "band")
+    if d.factors.get("band", 1.0) < 0.5:
+        alts = ("lap", "tee") if others >= settings.min_confidence else ("tee",)
+    else:
+        alts = ("tee",) if d.swp_px is None else ()
     for alt in alts:
         an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
                                 replace(settings, joint=alt), reference_px, t0)
