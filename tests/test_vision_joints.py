@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from swpd.config import VisionSettings
-from swpd.vision import detect_swp
+from swpd.vision import detect_pair, detect_swp
 
 render = pytest.importorskip("swpd.sim.render")
 from swpd.sim import scene as sc  # noqa: E402
@@ -275,3 +275,41 @@ def test_occluded_butt_view_is_not_passed_off_as_a_lap():
         assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["left"])) < 1.0
     else:
         assert det.joint == "" and det.reason
+
+
+def _tee_moved(frame):
+    """Guide bench tee-steel --vary workpiece, run 12: the tee moved on the table (seed 1)."""
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        d, yaw = rng.uniform(-25, 25, 2), rng.uniform(-8, 8)
+    scene = sc.load_scene("tee-steel")
+    p = scene.pose_base
+    moved = replace(scene, pose_base=type(p)(p.x + d[0], p.y + d[1], p.z, p.rx, p.ry, p.rz + yaw))
+    return render.render_pair(moved, CALIB, sc.default_capture_pose(scene, CALIB), seed=0, frame=frame)
+
+
+@pytest.mark.parametrize("frame", [0, 15])
+def test_tee_whose_flange_side_is_unclear_is_not_guided_off_the_seam(frame):
+    # Both top edges beside the crevice crisp: the fits took the web's end edge for the flange's
+    # in the right image, the SWP 0.36-0.39 px along the seam, 1.6-1.8 mm off in 3D (the guide
+    # run moved 2.57 mm off at confidence 0.77). Now the brighter side (the flange) is taken,
+    # doubtful by how far the two sides' lines meet the crevice apart: refused, or right.
+    from swpd.stereo import triangulate
+
+    r = _tee_moved(frame)
+    dl, dr = detect_pair(r.left, r.right, S, CALIB)
+    if dl.ok and dr.ok:
+        tri = triangulate.triangulate(CALIB, dl.swp_px, dr.swp_px)
+        assert np.linalg.norm(tri.point_mm - np.asarray(r.truth["swp_camera_mm"])) < 1.1
+    else:
+        assert (dl.reason or dr.reason)
+
+
+def test_tee_second_pass_does_not_replace_a_located_swp_with_another_line():
+    # vision.joint tee, the right view of the run above: the thin-line pass locates the SWP but
+    # doubts it; the other pass's line (the web's top edge) ended 100 px away and was taken at
+    # confidence 0.68. A second pass may only confirm the same SWP.
+    r = _tee_moved(0)
+    det = detect_swp(r.right, replace(S, joint="tee"))
+    if det.ok:
+        assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["right"])) < 1.0

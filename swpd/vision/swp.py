@@ -743,6 +743,20 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
             end.swp, end.corners, lower, shoulder_q = st
             if joint == "lap":
                 end.factors["shoulder"] = shoulder_q
+            elif _tee_crisp_side(geo) == 0 and _brighter_side(geo) != lower:
+                # Neither side's top edge is clearly the flange's (both crisp), and the fit's
+                # choice is not the brighter side (the flange faces the cameras; the bench's web
+                # faces are darker on every view): the brighter side is taken, as doubtful as far
+                # as the two sides' lines meet the crevice apart (the web's end edge taken for
+                # the flange's moved guide-run SWPs 0.33-0.43 px along the seam, 1.6-2.6 mm).
+                alt = _stepped_swp(geo, -lower, joint, grey_f)
+                if not isinstance(alt, str):
+                    d_alt = float(np.linalg.norm(alt[0] - end.swp))
+                    end.swp, end.corners, lower = alt[0], alt[1], alt[2]
+                    end.factors["flange"] = float(np.exp(-((d_alt / TEE_SIDE_SCALE_PX) ** 2)))
+                    if end.factors["flange"] < 0.5:
+                        end.reason = (f"tee joint: the flange's side is not clear, the two sides' top edges meet "
+                                      f"the crevice {d_alt:.2f} px apart")
             occ = occ_side[lower]
             end.factors["fit"] = float(np.clip(np.sqrt(geo["q_band"] * geo["q_side"][lower]) * 1.15, 0, 1))
             # the crevice's edges against the noise (beside a tee's dark web face the band is
@@ -947,11 +961,8 @@ def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint
     """
     if joint == "lap" and blurs is not None and abs(blurs[0] - blurs[1]) > LOWER_BLUR_MIN_PX:
         return -1 if blurs[0] < blurs[1] else 1
-    if joint == "tee" and geo is not None:
-        crisp_limit = LOWER_CRISP_RATIO * max(geo["prof"].blur, 0.5)
-        crisp = [sd for sd in (-1, 1) if geo["res"][sd][2].blur <= crisp_limit]
-        if len(crisp) == 1:
-            return crisp[0]
+    if joint == "tee" and geo is not None and _tee_crisp_side(geo):
+        return _tee_crisp_side(geo)
     if len(boundary) == 1:
         return next(iter(boundary))
     if abs(occ_side[-1] - occ_side[1]) > 0.3:
@@ -963,6 +974,26 @@ def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint
 
 #: A tee's flange edge is a crisp step: its blur at most this many times the band's
 LOWER_CRISP_RATIO = 1.8
+#: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
+#: locates the SWP within this many px of it
+SECOND_PASS_SAME_SWP_PX = 3.0
+#: A tee whose flange side is told neither by a crisp edge nor by the fits and the brightness
+#: together: the ``flange`` factor is exp(-(d / this)^2), d = how far apart (px) the two sides'
+#: top edges meet the crevice. Along the seam 1 px is ~3 mm of depth at 660 mm: a wrong choice
+#: costing ~1 mm (d >= 0.35 px, factor <= 0.47) is refused, one costing 0.6 mm (0.2 px, 0.78) is not
+TEE_SIDE_SCALE_PX = 0.4
+
+
+def _brighter_side(geo: dict) -> int:
+    """The side (-1 / +1) of the seam whose plate level (the band model's) is the brighter."""
+    return -1 if geo["prof"].level_neg > geo["prof"].level_pos else 1
+
+
+def _tee_crisp_side(geo: dict) -> int:
+    """The side (-1 / +1) of a tee whose top edge alone is a crisp step (the flange's), else 0."""
+    crisp_limit = LOWER_CRISP_RATIO * max(geo["prof"].blur, 0.5)
+    crisp = [sd for sd in (-1, 1) if geo["res"][sd][2].blur <= crisp_limit]
+    return crisp[0] if len(crisp) == 1 else 0
 #: Edge-blur ratio that tells a step face's side (the softer band edge) from the flange's (tee)
 LOWER_BLUR_RATIO = 1.25
 #: ... and the smallest blur difference (px) that does (lap; bench: 0.07-0.7 px)
@@ -1300,7 +1331,12 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
     tm["seam_thin"] = (time.perf_counter() - t) * 1e3
     if seam2 is not None:
         an2 = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), seam2, settings, reference_px, t0)
-        if an2.detection.ok or seam is None:
+        # Where the first pass located a SWP (doubtful), the second pass's must be that one: a
+        # line ending elsewhere is another line (a web's top edge was analysed as a tee's seam
+        # 100 px off the doubtful SWP, at confidence 0.68)
+        d1, d2 = an.detection.swp_px, an2.detection.swp_px
+        same = d1 is None or (d2 is not None and math.dist(d1, d2) <= SECOND_PASS_SAME_SWP_PX)
+        if (an2.detection.ok and same) or seam is None:
             return an2
     if seam is None:
         an.seam = None
