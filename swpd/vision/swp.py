@@ -47,7 +47,10 @@ Confidence (0..1) is the product of independent factors, each 1 when all is well
   whose centre is not the seam's, refused rather than reported biased (as a butt / V joint;
   see lap and tee below). As a lap the band factor is 0.05 when no step shows at either end;
 - ``shoulder`` (lap): the crevice's fitted width over the blur (a crevice narrower than the
-  blur is a doubtful split of crevice and face), 0.1..1, 0.3 when the face hits its bound.
+  blur is a doubtful split of crevice and face), 0.1..1, 0.3 when the face hits its bound;
+- ``flange`` (tee): present when no crisp edge tells the flange's side and the fits' choice
+  is not the brighter side (which is then taken): exp(-(d / TEE_SIDE_SCALE_PX)^2), d = how
+  far apart the two sides' top edges meet the crevice (the cost of the wrong choice).
 
 A detection is ``ok`` when a SWP was located and its confidence reaches ``min_confidence``;
 ``reason`` then names the weakest factor when it is below 0.8, otherwise it is empty.
@@ -81,9 +84,17 @@ joint and, when that is refused for a stepped band, as a lap, or when it finds n
 boundary, as a tee - kept only when that analysis succeeds, with ``joint`` set and the reason
 saying so. :func:`detect_pair` then analyses the other image as the same joint.
 
+A seam end (its point or a corner) within END_BORDER_MARGIN_PX of the image border is not
+located: the plate's edge there runs out of the frame (no EWP is reported; a SWP there is
+refused with that reason).
+
 Known limits (bench/bench_detect.py measures them): a lap seen from the side of its upper
 plate (the face hidden) and a tee whose web face is as bright as the flange are not covered
-by the bench scenes; a tee's thin-line pass costs ~10 ms more.
+by the bench scenes (the second would rely on the crisp-edge and fit tests alone: its
+``flange`` factor would refuse the doubtful views); a tee's thin-line pass costs ~10 ms more.
+A plate's end face seen edge-on beside the SWP (a dark strip along the boundary) can join the
+seam's ridge component, and the seam's end is then followed up the strip: those views are
+refused ("no workpiece boundary found"; 4 of 394 bench views).
 """
 
 from __future__ import annotations
