@@ -253,6 +253,31 @@ def _report(rows):
                            f"(n={sum(1 for r in rows if k in r['timings'])})" for k in stages))
     print(f"  p95 total={_pct([r['timings'].get('total', 0.0) for r in rows], 95):.2f}  "
           f"p95 cpu={_pct([r['timings'].get('cpu', 0.0) for r in rows], 95):.2f}")
+    print(f"  this machine's speed: {_reference_ms():.2f} ms for a fixed OpenCV + numpy workload (compare "
+          "runs on different machines or days by it: shared machines differ 3-4x)")
+
+
+def _reference_ms() -> float:
+    """Median (of 15, best of 3 each) time of a fixed workload like the detector's stages: blur,
+    Canny and a black-hat on a 768x576 frame, a 200 x 7 least-squares solve. Shared machines
+    differ 3-4x in speed from day to day; the detector's figures are read against this one."""
+    rng = np.random.default_rng(0)
+    img = (rng.integers(0, 40, (576, 768)) + np.tile(np.linspace(60, 200, 768), (576, 1))).astype(np.uint8)
+    se = cv2.getStructuringElement(cv2.MORPH_RECT, (11, 11))
+    A, b = rng.normal(size=(200, 7)), rng.normal(size=200)
+    times = []
+    for _ in range(15):
+        best = float("inf")
+        for _ in range(3):
+            t = time.perf_counter()
+            g = cv2.GaussianBlur(img, (0, 0), 1.0)
+            cv2.Canny(g, 40.0, 100.0, L2gradient=True)
+            cv2.morphologyEx(cv2.pyrDown(img), cv2.MORPH_BLACKHAT, se)
+            for _ in range(20):
+                np.linalg.solve(A.T @ A + np.eye(7), A.T @ b)
+            best = min(best, time.perf_counter() - t)
+        times.append(best * 1e3)
+    return float(statistics.median(times))
 
 
 if __name__ == "__main__":
