@@ -972,8 +972,8 @@ def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint
     """
     if joint == "lap" and blurs is not None and abs(blurs[0] - blurs[1]) > LOWER_BLUR_MIN_PX:
         return -1 if blurs[0] < blurs[1] else 1
-    if joint == "tee" and geo is not None and _tee_crisp_side(geo):
-        return _tee_crisp_side(geo)
+    if joint == "tee" and geo is not None and (crisp_side := _tee_crisp_side(geo)):
+        return crisp_side
     if len(boundary) == 1:
         return next(iter(boundary))
     if abs(occ_side[-1] - occ_side[1]) > 0.3:
