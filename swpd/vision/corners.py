@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ChainCorners", "triangle_corners", "susan_corners", "SusanCorners"]
+from .fit import _clip  # the ufunc np.clip calls (in-range bounds), without its wrappers
 
-_clip = np._core.umath.clip  # the ufunc np.clip calls (in-range bounds), without its wrappers
+__all__ = ["ChainCorners", "triangle_corners", "susan_corners", "SusanCorners"]
 
 
 @dataclass(frozen=True)

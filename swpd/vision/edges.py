@@ -14,6 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .fit import _clip  # np.clip's ufunc
+
 __all__ = [
     "to_grey",
     "canny_edges",
@@ -22,8 +24,6 @@ __all__ = [
     "ridge_map",
     "coverage_gap",
 ]
-
-_clip = np._core.umath.clip
 
 
 def to_grey(image: np.ndarray) -> np.ndarray:

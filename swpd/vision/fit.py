@@ -393,7 +393,7 @@ def polyfit_line(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     non-empty 1-D x, y, without its wrapper and checks."""
     x = np.asarray(x) + 0.0
     y = np.asarray(y) + 0.0
-    lhs = np.vander(x, 2)
+    lhs = _vander(x, 2)  # = np.vander(x, 2)
     scale = np.sqrt((lhs * lhs).sum(axis=0))
     lhs /= scale
     c, rank = lstsq_solution(lhs, y, len(x) * _EPS)
