@@ -2,7 +2,8 @@
 
 Each command module exposes ``HELP`` (one line), ``add_arguments(parser)`` and
 ``main(args) -> int`` (the exit code). Exit codes: 0 success, 1 the request failed
-(e.g. a PLC ERR reply), 2 bad input or usage, 3 nothing found (``detect``).
+(e.g. a PLC ERR reply), 2 bad input or usage, 3 nothing found (``detect``), 141 stdout
+closed by its reader (128 + SIGPIPE, quietly).
 """
 
 from __future__ import annotations
