@@ -160,6 +160,33 @@ def test_rendered_scenes_against_ground_truth(scene_name, tol):
         assert np.linalg.norm(np.subtract(dl.ewp_px, r.truth["ewp_px"]["left"])) < 1.0
 
 
+# bench_detect's capture poses (its jitter of the default pose) where the plate's end face, seen
+# edge-on as a dark strip along the boundary, joined the seam's dark line at the SWP: the seam's
+# end was followed up the strip and no boundary was found there (refused)
+END_FACE_VIEWS = [
+    ("s-curve-steel", 19, "butt", (926.551, -285.404, 328.231, -178.768, -15.196, 80.847), 1.5, 0.951),
+    ("lap-steel", 7, "lap", (996.726, -131.788, 325.032, -173.415, -18.643, 91.826), 3.0, 0.559),
+    ("lap-steel", 12, "lap", (1025.904, -101.309, 307.692, -178.228, -18.711, 90.987), 1.5, 0.504),
+]
+
+
+@pytest.mark.parametrize("scene_name, seed, joint, pose, noise, blur", END_FACE_VIEWS)
+def test_seam_meeting_an_end_face_strip_is_located(scene_name, seed, joint, pose, noise, blur):
+    from dataclasses import replace
+
+    render = pytest.importorskip("swpd.sim.render")
+    from swpd.geometry import Pose
+    from swpd.sim import scene as sc
+    from swpd.stereo import calibration
+
+    calib = calibration.load(Path(__file__).resolve().parents[1] / "config" / "calibration.example.yaml")
+    r = render.render_pair(sc.load_scene(scene_name), calib, Pose(*pose), seed=seed,
+                           knobs={"noise_sigma": noise, "blur_sigma": blur})
+    det = detect_swp(r.right, replace(S, joint=joint))
+    assert det.ok, det.reason
+    assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["right"])) < 0.3
+
+
 def test_rendered_occluded_swp_is_never_confidently_wrong():
     render = pytest.importorskip("swpd.sim.render")
     from swpd.sim import scene as sc

@@ -222,6 +222,90 @@ def _find_thin_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam |
     return _find_seam_at(grey, settings, 1, SECOND_PASS_DEPTH_MAD)
 
 
+#: Neighbouring pixels of a dark-line component whose ridge directions differ by more than this
+#: (deg) mark a bend: a seam's curvature turns it by ~1 deg per px of the half-resolution map, a
+#: seam meeting a plate's end face (a dark strip seen edge-on along the boundary) by 60-90 deg
+#: within 1-2 px. Measured on the bench: 0 such pixels on plain seams, 4-5 at such a junction.
+BEND_DEG = 20.0
+#: A part of a component split at its bends counts as a line of its own from this share of the
+#: component's ridge weight
+BEND_PART_SHARE = 0.15
+#: ... and the seam's part has a side level (the darker side's median grey) this many times the
+#: others' (bench: 140-148 against an end face's 68-74 grey)
+BEND_SIDE_RATIO = 1.5
+
+
+def _seam_part_at_bend(sel: np.ndarray, px: np.ndarray, py: np.ndarray, ang2: np.ndarray, wv: np.ndarray,
+                       half: np.ndarray, scale: int) -> np.ndarray:
+    """The seam's part of a dark-line component that bends sharply (``sel`` otherwise).
+
+    The junction cut of :func:`_find_seam_at` (incoherent structure tensor) leaves a seam joined
+    to a plate's end face seen edge-on when the face's strip is about as dark as the seam: the
+    face then takes up to half the component, skews its dominant direction by ~45 deg so that the
+    ``along`` filter keeps both, and the seam's end is followed up the face (no boundary is found
+    there). Split at the pixels where the ridge direction jumps by more than BEND_DEG between
+    neighbours; when that leaves two or more large parts, the seam is the part with plate on both
+    sides (an end face has the darker table on one side), as in the candidates' weighing.
+
+    ``px, py``: the coherent mask pixels (ridge-map coordinates), ``ang2`` their doubled ridge
+    normal angles, ``wv`` their ridge depths, ``half`` the grey image at the ridge map's ``scale``.
+    """
+    idx = np.flatnonzero(sel)
+    cx, cy = px[idx].astype(np.intp), py[idx].astype(np.intp)
+    x0, y0 = int(cx.min()) - 1, int(cy.min()) - 1
+    bw, bh = int(cx.max()) - x0 + 2, int(cy.max()) - y0 + 2
+    lx, ly = cx - x0, cy - y0
+    cos_a = np.zeros((bh, bw), np.float32)
+    sin_a = np.zeros((bh, bw), np.float32)
+    on = np.zeros((bh, bw), bool)
+    cos_a[ly, lx], sin_a[ly, lx], on[ly, lx] = np.cos(ang2[idx]), np.sin(ang2[idx]), True
+    # cos of the doubled angle between neighbours below that of 2 * BEND_DEG: a bend
+    cos_thr = math.cos(math.radians(2 * BEND_DEG))
+    bend = np.zeros((bh, bw), bool)
+    for dy, dx in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        ys_a, xs_a = slice(0, bh - dy), slice(max(-dx, 0), bw - max(dx, 0))
+        ys_b, xs_b = slice(dy, bh), slice(max(dx, 0), bw - max(-dx, 0))
+        jump = on[ys_a, xs_a] & on[ys_b, xs_b]
+        jump &= cos_a[ys_a, xs_a] * cos_a[ys_b, xs_b] + sin_a[ys_a, xs_a] * sin_a[ys_b, xs_b] < cos_thr
+        bend[ys_a, xs_a] |= jump
+        bend[ys_b, xs_b] |= jump
+    if not bend.any():
+        return sel
+    n, labels = cv2.connectedComponents((on & ~bend).astype(np.uint8), connectivity=8)
+    part = labels[ly, lx]
+    w = wv[idx]
+    share = np.bincount(part, weights=w, minlength=n) / max(float(w.sum()), 1e-9)
+    big = [k for k in range(1, n) if share[k] >= BEND_PART_SHARE]
+    if len(big) < 2:
+        return sel
+    hh, ww = half.shape
+
+    def plate_both_sides(k: int) -> float:
+        # the darker side's median grey 8 px (full resolution) across the part's main axis
+        m = part == k
+        qx, qy = px[idx[m]], py[idx[m]]
+        cov = np.cov(np.stack([qx, qy]))
+        _, evecs = np.linalg.eigh(cov)
+        nv = evecs[:, 0]  # the smaller eigenvalue's vector: the normal
+        step = 8.0 / scale
+        levels = []
+        for sgn in (-1, 1):
+            sx = np.clip(np.round(qx + sgn * step * nv[0]), 0, ww - 1).astype(np.intp)
+            sy = np.clip(np.round(qy + sgn * step * nv[1]), 0, hh - 1).astype(np.intp)
+            levels.append(float(np.median(half[sy, sx])))
+        return min(levels)
+
+    levels = {k: plate_both_sides(k) for k in big}
+    seam_part = max(big, key=levels.get)
+    # only a part with plate on both sides beside parts with the table on one side (tee-steel:
+    # the web's end face joined to a flange's edge, 66-73 grey both, is left alone)
+    if levels[seam_part] < BEND_SIDE_RATIO * max(v for k, v in levels.items() if k != seam_part):
+        return sel
+    out = sel.copy()
+    out[idx[np.isin(part, [k for k in big if k != seam_part])]] = False
+    return out
+
+
 #: A seam's mean ridge depth must exceed the ridge map's median by this many MADs (texture noise)
 FIRST_PASS_DEPTH_MAD = 6.0
 #: ... and in the full-resolution second pass (tee-steel's crevice: 4.7-5 MADs)
@@ -341,9 +425,11 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     if score[best] <= 0:
         return None, "no seam: no long thin dark line in the image"
     sel = lab == best
+    ang2_all = np.arctan2(2 * c_[coherent], a_[coherent] - b_[coherent])  # doubled normal angle
+    sel = _seam_part_at_bend(sel, xs / scale, ys / scale, ang2_all, wv, half, scale)
     # Drop pixels whose ridge runs across the component's dominant direction: a side-wall band
     # or shadow joined to the seam in an L or T (the junction cut above can miss a faint one).
-    ang2 = np.arctan2(2 * c_[coherent][sel], a_[coherent][sel] - b_[coherent][sel])  # doubled normal angle
+    ang2 = ang2_all[sel]
     wsel = wv[sel]
     dom = np.arctan2((wsel * np.sin(ang2)).sum(), (wsel * np.cos(ang2)).sum())
     dev = np.abs(np.angle(np.exp(1j * (ang2 - dom)))) / 2
