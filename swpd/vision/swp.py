@@ -93,8 +93,10 @@ plate (the face hidden) and a tee whose web face is as bright as the flange are 
 by the bench scenes (the second would rely on the crisp-edge and fit tests alone: its
 ``flange`` factor would refuse the doubtful views); a tee's thin-line pass costs ~10 ms more.
 A plate's end face seen edge-on beside the SWP (a dark strip along the boundary) can join the
-seam's ridge component, and the seam's end is then followed up the strip: those views are
-refused ("no workpiece boundary found"; 4 of 394 bench views).
+seam's ridge component; the component is then split where its direction jumps and the part with
+plate on both sides is kept (:func:`_seam_part_at_bend`). A tee view where the thin-line pass
+misses the crevice and the web's whole face is taken for the seam is refused ("no workpiece
+boundary found"; 1 of 394 bench views).
 """
 
 from __future__ import annotations
