@@ -3,8 +3,9 @@ depend on the machine's load or clock.
 
 The detection time of bench_detect.py moved 3-4x between sessions on the shared machines, which
 makes a 10 % speed-up impossible to show by timing. callgrind counts the instructions a process
-executes; for the same binaries and inputs the count repeats exactly, whatever else the machine
-does. This runs ``detect_swp`` (one OpenCV thread) on every STRIDE-th cached image (butt, V,
+executes; for the same binaries and inputs the count repeats closely, whatever else the machine
+does (two runs of the same tree, before the child's hash seed was fixed: 74.01 and 73.89 M per
+image, 0.16 % apart). This runs ``detect_swp`` (one OpenCV thread) on every STRIDE-th cached image (butt, V,
 closed, occluded and glare scenes: lap and tee views take other paths) under callgrind, once
 with the images and once without (imports, config and two warm-up detections only), and prints
 the difference per image for each source tree given, and the ratio to the first. A ratio
@@ -59,7 +60,8 @@ print(len(images))
 def _count(tree: Path, cache: Path, stride: int, n: int) -> tuple[int, int]:
     """(instructions, images available) of one child run under callgrind."""
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, PYTHONPATH=str(tree))
+        # a fixed hash seed: str hashes (set and dict layouts) would vary the count per process
+        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
         cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={tmp}/cg.out",
                sys.executable, "-c", CHILD, str(cache), str(stride), str(n)]
         p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tmp)
