@@ -313,3 +313,24 @@ def test_tee_second_pass_does_not_replace_a_located_swp_with_another_line():
     det = detect_swp(r.right, replace(S, joint="tee"))
     if det.ok:
         assert np.linalg.norm(np.subtract(det.swp_px, r.truth["swp_px"]["right"])) < 1.0
+
+
+def test_lap_swp_on_the_lower_plates_edge_alone_is_not_biased_in_depth():
+    # Guide bench lap-steel --vary workpiece, run 5 (the lap moved -8.5 / +14.4 mm, yaw -3.1
+    # deg): the SWP rests on the lower plate's top edge alone, extrapolated to the crevice. Fitted
+    # over 12 px beside the crevice its slope put the right image's SWP 0.26 px short along the
+    # seam, the left's 0.15 px beyond: 1.30 mm off in depth (0.77-1.30 mm over 24 noise frames,
+    # confidence ~0.72). Fitted over 24 px: 0.65 mm here (0.5-0.7 mm over the 24 frames).
+    from swpd.stereo import triangulate
+
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        d, yaw = rng.uniform(-25, 25, 2), rng.uniform(-8, 8)
+    scene = sc.load_scene("lap-steel")
+    p = scene.pose_base
+    moved = replace(scene, pose_base=type(p)(p.x + d[0], p.y + d[1], p.z, p.rx, p.ry, p.rz + yaw))
+    r = render.render_pair(moved, CALIB, sc.default_capture_pose(scene, CALIB), seed=1, frame=0)
+    dl, dr = detect_pair(r.left, r.right, S, CALIB)
+    assert dl.ok and dr.ok, (dl.reason, dr.reason)
+    tri = triangulate.triangulate(CALIB, dl.swp_px, dr.swp_px)
+    assert np.linalg.norm(tri.point_mm - np.asarray(r.truth["swp_camera_mm"])) < 0.8

@@ -148,6 +148,16 @@ WALL_MAX_PX = 15.0
 TOP_EDGE_IN_PX = 6.0
 TOP_EDGE_OUT_PX = 3.5
 TOP_EDGE_STRIP_OUT_PX = 6.0
+#: The plates' top edges are fitted over this many px beside the seam band (across the seam)
+TOP_EDGE_ACROSS_PX = 12.0
+#: ... and a lap's: its SWP is where the lower plate's top edge line alone, extrapolated to the
+#: crevice, meets it - a slope error of 0.02 at 8 px from the crevice is 0.16 px along the seam,
+#: which for a seam along the baseline is all depth (~0.5 mm). (A butt joint's SWP is the
+#: midpoint of two edges' corners.) Bench, 24 lap pairs: 3D median / p95 / max 0.31 / 0.95 /
+#: 0.99 mm over 12 px, 0.17 / 0.52 / 0.58 mm over 24 px. Not a tee's: its web side's "top edge"
+#: is the web's end edge, which runs up the web; fitted over 24 px it moved away from the
+#: flange's, and the ``flange`` factor refused two right SWPs of the bench.
+LAP_TOP_EDGE_ACROSS_PX = 24.0
 
 
 @dataclass
@@ -939,7 +949,10 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         b1, b0 = _fit.polyfit_line(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
-    box = _pixels_box(grey_f.shape, o, 18 if light else 26)
+    # a lap's SWP rests on the lower plate's top edge alone: the edges are fitted over a longer
+    # stretch (see LAP_TOP_EDGE_ACROSS_PX)
+    across = LAP_TOP_EDGE_ACROSS_PX if getattr(settings, "joint", "auto") == "lap" else TOP_EDGE_ACROSS_PX
+    box = _pixels_box(grey_f.shape, o, 18 if light else 26 + max(across - TOP_EDGE_ACROSS_PX, 0.0))
     if box is None:
         return None
     x0, y0, x1, y1, xx, yy = box
@@ -964,7 +977,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     for side in (-1, 1):
         b0, b1 = beta[side]
         rel = (tu - prof.centre(sg)) * side
-        m = (rel >= edges_off) & (rel <= edges_off + 12) & (side * tu > 0)
+        m = (rel >= edges_off) & (rel <= edges_off + across) & (side * tu > 0)
         delta = sg - (b0 + b1 * tu)
         m &= delta >= -TOP_EDGE_IN_PX
         masks[side], deltas[side] = m & (delta <= TOP_EDGE_OUT_PX), delta
