@@ -150,13 +150,14 @@ TOP_EDGE_OUT_PX = 3.5
 TOP_EDGE_STRIP_OUT_PX = 6.0
 #: The plates' top edges are fitted over this many px beside the seam band (across the seam)
 TOP_EDGE_ACROSS_PX = 12.0
-#: ... and a lap's: its SWP is where the lower plate's top edge line alone, extrapolated to the
+#: ... and a lap's lower plate's, for its SWP: where that edge line alone, extrapolated to the
 #: crevice, meets it - a slope error of 0.02 at 8 px from the crevice is 0.16 px along the seam,
 #: which for a seam along the baseline is all depth (~0.5 mm). (A butt joint's SWP is the
 #: midpoint of two edges' corners.) Bench, 24 lap pairs: 3D median / p95 / max 0.31 / 0.95 /
-#: 0.99 mm over 12 px, 0.17 / 0.52 / 0.58 mm over 24 px. Not a tee's: its web side's "top edge"
-#: is the web's end edge, which runs up the web; fitted over 24 px it moved away from the
-#: flange's, and the ``flange`` factor refused two right SWPs of the bench.
+#: 0.99 mm over 12 px, 0.17 / 0.52 / 0.58 mm over 24 px. Only that line: the sides' fit
+#: qualities from 24 px picked the wrong plate as the lower one on a bench_stereo view (1.1 px
+#: off at confidence 0.96). Not a tee's: its web side's "top edge" is the web's end edge, which
+#: runs up the web, and the ``flange`` factor compares the two sides' lines.
 LAP_TOP_EDGE_ACROSS_PX = 24.0
 
 
@@ -949,10 +950,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         b1, b0 = _fit.polyfit_line(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
-    # a lap's SWP rests on the lower plate's top edge alone: the edges are fitted over a longer
-    # stretch (see LAP_TOP_EDGE_ACROSS_PX)
-    across = LAP_TOP_EDGE_ACROSS_PX if getattr(settings, "joint", "auto") == "lap" else TOP_EDGE_ACROSS_PX
-    box = _pixels_box(grey_f.shape, o, 18 if light else 26 + max(across - TOP_EDGE_ACROSS_PX, 0.0))
+    box = _pixels_box(grey_f.shape, o, 18 if light else 26)
     if box is None:
         return None
     x0, y0, x1, y1, xx, yy = box
@@ -971,37 +969,42 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         return None
     wfit = max(prof.width, 0.0)
     edges_off = wfit / 2 + 2.0 * prof.blur + 0.5
-    res = {}
-    masks, deltas, masks_wide = {}, {}, {}
-    plain = {}  # sides whose top edge came from a strip fit: the plain fit's offset
-    for side in (-1, 1):
-        b0, b1 = beta[side]
-        rel = (tu - prof.centre(sg)) * side
-        m = (rel >= edges_off) & (rel <= edges_off + across) & (side * tu > 0)
-        delta = sg - (b0 + b1 * tu)
-        m &= delta >= -TOP_EDGE_IN_PX
-        masks[side], deltas[side] = m & (delta <= TOP_EDGE_OUT_PX), delta
-        masks_wide[side] = m & (delta <= TOP_EDGE_STRIP_OUT_PX)
-    for side in (-1, 1):
-        m, delta = masks[side], deltas[side]
-        if m.sum() < 20:
-            continue
-        st = _fit.fit_step_edge(delta[m], tu[m], vals[m], b0=0.0, double=not light, noise=prof.rms)
-        if st is None:
-            continue
-        if not light and TOP_EDGE_STRIP_OUT_PX > TOP_EDGE_OUT_PX:
-            # A narrow strip beyond the top edge (the end wall seen by one camera, the plate's
-            # shadow on the table) recovering within a few px: a step fitted to the first
-            # TOP_EDGE_OUT_PX px of it is pulled along the strip, differently in the two
-            # cameras (a disparity, i.e. depth, bias). Fitted over more px as two steps.
-            m2 = masks_wide[side]
-            if m2.sum() >= 20:
-                st2 = _fit.fit_step_edge(delta[m2], tu[m2], vals[m2], b0=st.b[0], double=True, noise=prof.rms, strip=True)
-                if st2 is not None and st2.double:
-                    plain[side] = beta[side][0] + st.b[0]
-                    res[side] = (beta[side][0] + st2.b[0], beta[side][1] + st2.b[1], st2)
-                    continue
-        res[side] = (beta[side][0] + st.b[0], beta[side][1] + st.b[1], st)
+    def top_edges(sg, tu, vals, across: float):
+        """Each side's top edge line (sigma = c0 + c1 tau, step) fitted over ``across`` px
+        beside the band, and for strip fits the plain fit's offset (``plain``)."""
+        res, plain = {}, {}
+        masks, deltas, masks_wide = {}, {}, {}
+        for side in (-1, 1):
+            b0, b1 = beta[side]
+            rel = (tu - prof.centre(sg)) * side
+            m = (rel >= edges_off) & (rel <= edges_off + across) & (side * tu > 0)
+            delta = sg - (b0 + b1 * tu)
+            m &= delta >= -TOP_EDGE_IN_PX
+            masks[side], deltas[side] = m & (delta <= TOP_EDGE_OUT_PX), delta
+            masks_wide[side] = m & (delta <= TOP_EDGE_STRIP_OUT_PX)
+        for side in (-1, 1):
+            m, delta = masks[side], deltas[side]
+            if m.sum() < 20:
+                continue
+            st = _fit.fit_step_edge(delta[m], tu[m], vals[m], b0=0.0, double=not light, noise=prof.rms)
+            if st is None:
+                continue
+            if not light and TOP_EDGE_STRIP_OUT_PX > TOP_EDGE_OUT_PX:
+                # A narrow strip beyond the top edge (the end wall seen by one camera, the
+                # plate's shadow on the table) recovering within a few px: a step fitted to the
+                # first TOP_EDGE_OUT_PX px of it is pulled along the strip, differently in the
+                # two cameras (a disparity, i.e. depth, bias). Fitted over more px as two steps.
+                m2 = masks_wide[side]
+                if m2.sum() >= 20:
+                    st2 = _fit.fit_step_edge(delta[m2], tu[m2], vals[m2], b0=st.b[0], double=True, noise=prof.rms, strip=True)
+                    if st2 is not None and st2.double:
+                        plain[side] = beta[side][0] + st.b[0]
+                        res[side] = (beta[side][0] + st2.b[0], beta[side][1] + st2.b[1], st2)
+                        continue
+            res[side] = (beta[side][0] + st.b[0], beta[side][1] + st.b[1], st)
+        return res, plain
+
+    res, plain = top_edges(sg, tu, vals, TOP_EDGE_ACROSS_PX)
     if not res:
         return None
     for side in (-1, 1):
@@ -1054,6 +1057,17 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     # what a stepped joint's SWP is computed from (see _stepped_swp)
     geo = dict(prof=prof, res=res, o=o, u=u, nrm=nrm, q_band=float(q[0]), q_side=q_side, two_sides=two_sides,
                sg=sg[ms], tu=tu[ms], vals=vals[ms], noise=noise, conts={-1: conts[0], 1: conts[1]})
+    if not light and getattr(settings, "joint", "auto") == "lap":
+        # A lap's SWP is where the lower plate's top edge line alone meets the crevice: that
+        # line comes from a longer stretch of the edge (LAP_TOP_EDGE_ACROSS_PX), everything
+        # else (the sides' fits and qualities, which side is the lower plate) from the usual one
+        extra = LAP_TOP_EDGE_ACROSS_PX - TOP_EDGE_ACROSS_PX
+        box2 = _pixels_box(grey_f.shape, o, 26 + extra)
+        if box2 is not None:
+            bx0, by0, bx1, by1, bxx, byy = box2
+            sg2, tu2 = _local(np.stack([bxx, byy], 1), o, u, nrm)
+            long_res, _ = top_edges(sg2, tu2, grey_f[by0:by1, bx0:bx1].ravel().astype(np.float64), LAP_TOP_EDGE_ACROSS_PX)
+            geo["lap_edges"] = {sd: long_res.get(sd, res[sd]) for sd in (-1, 1)}
     return (swp, [cw[-1], cw[1]], fit_q, contrast_q, sym_q, (2 if two_sides else 1), bdirs, jog, wfit, blurs,
             [cw_plain[-1], cw_plain[1]], geo)
 
@@ -1151,6 +1165,7 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
         quality = float(np.clip(sh.crevice_width / max(sh.blur, 0.3), 0.1, 1.0))
         if sh.face_width >= SHOULDER_MAX_FACE_PX - 1e-3:
             quality = min(quality, 0.3)
+        res = geo.get("lap_edges", res)
     elif not web_face:
         return "no wide web face beside the crevice (is the workpiece a tee joint?)"
     b0, b1, _ = res[lower]
