@@ -66,8 +66,11 @@ seam by the step's height; the web's end edge, which runs up the web) and is not
   face. A crevice | face | upper plate profile (:func:`fit.fit_shoulder_profile`, six starts,
   grey levels bounded to what is physical) is fitted over 44 px of the seam ending before
   the boundary; the lower plate is on the side of the band's sharper edge (the face makes
-  the other a two-step staircase). The joint must show itself: the plates' top edges step
-  by more than STEP_JOG_PX at the SWP or at the seam's other end, else the lap is refused.
+  the other a two-step staircase). The lower plate's top edge line is fitted over
+  LAP_TOP_EDGE_ACROSS_PX beside the band (twice a butt joint's): the SWP rests on that one
+  line, its slope extrapolated to the crevice. The joint must show itself: the plates' top
+  edges step by more than STEP_JOG_PX at the SWP or at the seam's other end, else the lap is
+  refused.
 - Tee: the web's face is wide (~20 px) and much darker than the flange here, so the
   crevice's ridge (its depth below the darker side) is faint, at half resolution the face
   itself or the flange's end wall is taken for the seam. :func:`_find_thin_seam` looks at
