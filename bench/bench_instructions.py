@@ -3,9 +3,8 @@ depend on the machine's load or clock.
 
 The detection time of bench_detect.py moved 3-4x between sessions on the shared machines, which
 makes a 10 % speed-up impossible to show by timing. callgrind counts the instructions a process
-executes; for the same binaries and inputs the count repeats closely, whatever else the machine
-does (two runs of the same tree, before the child's hash seed was fixed: 74.01 and 73.89 M per
-image, 0.16 % apart). This runs ``detect_swp`` (one OpenCV thread) on every STRIDE-th cached image (butt, V,
+executes; for the same binaries and inputs the count repeats to ~0.15 %, whatever else the
+machine does (two runs of the same tree: 86.54 and 86.42 M instructions per image). This runs ``detect_swp`` (one OpenCV thread) on every STRIDE-th cached image (butt, V,
 closed, occluded and glare scenes: lap and tee views take other paths) under callgrind, once
 with the images and once without (imports, config and two warm-up detections only), and prints
 the difference per image for each source tree given, and the ratio to the first. A ratio
