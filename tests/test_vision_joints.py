@@ -277,15 +277,21 @@ def test_occluded_butt_view_is_not_passed_off_as_a_lap():
         assert det.joint == "" and det.reason
 
 
-def _tee_moved(frame):
-    """Guide bench tee-steel --vary workpiece, run 12: the tee moved on the table (seed 1)."""
+def _moved(scene_name, run, seed, frame):
+    """Guide bench SCENE --vary workpiece, run ``run`` (jitter seed 1): the workpiece moved on
+    the table, seen from the default capture pose; ``seed`` / ``frame`` of the render."""
     rng = np.random.default_rng(1)
-    for _ in range(12):
+    for _ in range(run):
         d, yaw = rng.uniform(-25, 25, 2), rng.uniform(-8, 8)
-    scene = sc.load_scene("tee-steel")
+    scene = sc.load_scene(scene_name)
     p = scene.pose_base
     moved = replace(scene, pose_base=type(p)(p.x + d[0], p.y + d[1], p.z, p.rx, p.ry, p.rz + yaw))
-    return render.render_pair(moved, CALIB, sc.default_capture_pose(scene, CALIB), seed=0, frame=frame)
+    return render.render_pair(moved, CALIB, sc.default_capture_pose(scene, CALIB), seed=seed, frame=frame)
+
+
+def _tee_moved(frame):
+    """Guide bench tee-steel --vary workpiece, run 12: the tee moved on the table."""
+    return _moved("tee-steel", 12, 0, frame)
 
 
 @pytest.mark.parametrize("frame", [0, 15])
@@ -323,13 +329,7 @@ def test_lap_swp_on_the_lower_plates_edge_alone_is_not_biased_in_depth():
     # confidence ~0.72). Fitted over 24 px: 0.65 mm here (0.5-0.7 mm over the 24 frames).
     from swpd.stereo import triangulate
 
-    rng = np.random.default_rng(1)
-    for _ in range(5):
-        d, yaw = rng.uniform(-25, 25, 2), rng.uniform(-8, 8)
-    scene = sc.load_scene("lap-steel")
-    p = scene.pose_base
-    moved = replace(scene, pose_base=type(p)(p.x + d[0], p.y + d[1], p.z, p.rx, p.ry, p.rz + yaw))
-    r = render.render_pair(moved, CALIB, sc.default_capture_pose(scene, CALIB), seed=1, frame=0)
+    r = _moved("lap-steel", 5, 1, 0)
     dl, dr = detect_pair(r.left, r.right, S, CALIB)
     assert dl.ok and dr.ok, (dl.reason, dr.reason)
     tri = triangulate.triangulate(CALIB, dl.swp_px, dr.swp_px)
