@@ -300,15 +300,14 @@ def _seam_part_at_bend(sel: np.ndarray, px: np.ndarray, py: np.ndarray, ang2: np
         # the darker side's median grey 8 px (full resolution) across the part's main axis
         m = part == k
         qx, qy = px[idx[m]], py[idx[m]]
-        cov = np.cov(np.stack([qx, qy]))
-        _, evecs = np.linalg.eigh(cov)
-        nv = evecs[:, 0]  # the smaller eigenvalue's vector: the normal
+        _, axis = _fit._principal_frame(np.stack([qx, qy], axis=1), np.ones(len(qx)))
+        nv = (-axis[1], axis[0])  # the normal of the part's main axis
         step = 8.0 / scale
         levels = []
         for sgn in (-1, 1):
             sx = np.clip(np.round(qx + sgn * step * nv[0]), 0, ww - 1).astype(np.intp)
             sy = np.clip(np.round(qy + sgn * step * nv[1]), 0, hh - 1).astype(np.intp)
-            levels.append(float(np.median(half[sy, sx])))
+            levels.append(_fit.fast_median(half[sy, sx]))
         return min(levels)
 
     levels = {k: plate_both_sides(k) for k in big}
@@ -953,7 +952,8 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         b1, b0 = _fit.polyfit_line(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
-    box = _pixels_box(grey_f.shape, o, 18 if light else 26)
+    half_box = 18 if light else 26
+    box = _pixels_box(grey_f.shape, o, half_box)
     if box is None:
         return None
     x0, y0, x1, y1, xx, yy = box
@@ -972,12 +972,12 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         return None
     wfit = max(prof.width, 0.0)
     edges_off = wfit / 2 + 2.0 * prof.blur + 0.5
-    def top_edges(sg, tu, vals, across: float):
-        """Each side's top edge line (sigma = c0 + c1 tau, step) fitted over ``across`` px
-        beside the band, and for strip fits the plain fit's offset (``plain``)."""
+    def top_edges(sg, tu, vals, across: float, sides=(-1, 1)):
+        """The top edge line (sigma = c0 + c1 tau, step) of each of ``sides`` fitted over
+        ``across`` px beside the band, and for strip fits the plain fit's offset (``plain``)."""
         res, plain = {}, {}
         masks, deltas, masks_wide = {}, {}, {}
-        for side in (-1, 1):
+        for side in sides:
             b0, b1 = beta[side]
             rel = (tu - prof.centre(sg)) * side
             m = (rel >= edges_off) & (rel <= edges_off + across) & (side * tu > 0)
@@ -985,7 +985,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
             m &= delta >= -TOP_EDGE_IN_PX
             masks[side], deltas[side] = m & (delta <= TOP_EDGE_OUT_PX), delta
             masks_wide[side] = m & (delta <= TOP_EDGE_STRIP_OUT_PX)
-        for side in (-1, 1):
+        for side in sides:
             m, delta = masks[side], deltas[side]
             if m.sum() < 20:
                 continue
@@ -1063,14 +1063,18 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     if not light and getattr(settings, "joint", "auto") == "lap":
         # A lap's SWP is where the lower plate's top edge line alone meets the crevice: that
         # line comes from a longer stretch of the edge (LAP_TOP_EDGE_ACROSS_PX), everything
-        # else (the sides' fits and qualities, which side is the lower plate) from the usual one
-        extra = LAP_TOP_EDGE_ACROSS_PX - TOP_EDGE_ACROSS_PX
-        box2 = _pixels_box(grey_f.shape, o, 26 + extra)
-        if box2 is not None:
+        # else (the sides' fits and qualities, which side is the lower plate) from the usual
+        # one. Fitted for the lower side only, once _stepped_swp knows it.
+        def lap_edge(side: int):
+            box2 = _pixels_box(grey_f.shape, o, half_box + LAP_TOP_EDGE_ACROSS_PX - TOP_EDGE_ACROSS_PX)
+            if box2 is None:
+                return res[side]
             bx0, by0, bx1, by1, bxx, byy = box2
             sg2, tu2 = _local(np.stack([bxx, byy], 1), o, u, nrm)
-            long_res, _ = top_edges(sg2, tu2, grey_f[by0:by1, bx0:bx1].ravel().astype(np.float64), LAP_TOP_EDGE_ACROSS_PX)
-            geo["lap_edges"] = {sd: long_res.get(sd, res[sd]) for sd in (-1, 1)}
+            vals2 = grey_f[by0:by1, bx0:bx1].ravel().astype(np.float64)
+            return top_edges(sg2, tu2, vals2, LAP_TOP_EDGE_ACROSS_PX, (side,))[0].get(side, res[side])
+
+        geo["lap_edge"] = lap_edge
     return (swp, [cw[-1], cw[1]], fit_q, contrast_q, sym_q, (2 if two_sides else 1), bdirs, jog, wfit, blurs,
             [cw_plain[-1], cw_plain[1]], geo)
 
@@ -1168,10 +1172,12 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
         quality = float(np.clip(sh.crevice_width / max(sh.blur, 0.3), 0.1, 1.0))
         if sh.face_width >= SHOULDER_MAX_FACE_PX - 1e-3:
             quality = min(quality, 0.3)
-        res = geo.get("lap_edges", res)
-    elif not web_face:
-        return "no wide web face beside the crevice (is the workpiece a tee joint?)"
-    b0, b1, _ = res[lower]
+        lower_edge = geo["lap_edge"](lower) if "lap_edge" in geo else res[lower]
+    else:
+        if not web_face:
+            return "no wide web face beside the crevice (is the workpiece a tee joint?)"
+        lower_edge = res[lower]
+    b0, b1, _ = lower_edge
 
     def on_boundary(offset: float) -> np.ndarray:
         sig = b0
