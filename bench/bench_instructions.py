@@ -88,7 +88,11 @@ def main(argv=None) -> int:
         if not any(cache.glob("*.npz")):
             print(f"no rendered pairs in {cache}: run bench/bench_detect.py --cache {cache} first", file=sys.stderr)
             return 2
-        return _report(args, cache)
+        try:
+            return _report(args, cache)
+        except RuntimeError as exc:  # a child that failed: its stderr's tail, not a traceback
+            print(exc, file=sys.stderr)
+            return 1
 
 
 def _render_cases(folder: Path) -> None:
