@@ -11,7 +11,9 @@ standard deviations are dropped), so a stray edge pixel does not bend the curve.
 
 The sub-pixel models (:func:`fit_seam_profile`, :func:`fit_step_edge`) are least-squares fits
 (Levenberg-Marquardt) of blurred step models to the grey values of the pixels themselves, so
-no interpolation bias enters; the blur is a free parameter.
+no interpolation bias enters; the blur is a free parameter. The models' residuals, Jacobians
+and the solver are compiled (:mod:`swpd.vision.stepfit`); this module chooses their start
+values, bounds and which fit to keep.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+
+from swpd.vision import stepfit
 
 __all__ = [
     "Curve",
@@ -362,10 +366,8 @@ def line_intersection(p1, d1, p2, d2) -> np.ndarray | None:
 # Sub-pixel models
 
 _SQRT2 = np.sqrt(2.0)
-_INV_SQRT2PI = 1.0 / np.sqrt(2.0 * np.pi)
-_AS_K = 0.3275911 / _SQRT2
 # the ufunc np.clip dispatches to, and np.linalg.solve's own kernel and error mode, called
-# directly: the wrappers' checks cost more than the 7-9 parameter solves themselves
+# directly: the wrappers' checks cost more than the small solves themselves
 _clip = np._core.umath.clip
 _solve1 = np.linalg._umath_linalg.solve1
 _isfinite = np.isfinite
@@ -410,104 +412,6 @@ def normal_cdf(z: np.ndarray) -> np.ndarray:
     t = 1.0 / (1.0 + 0.3275911 * ax)
     y = 1.0 - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592) * t * np.exp(-ax * ax)
     return 0.5 * (1.0 + np.sign(x) * y)
-
-
-def _pdf(z: np.ndarray) -> np.ndarray:
-    return _INV_SQRT2PI * np.exp(-0.5 * z * z)
-
-
-# _cdf_pdf's constants as 0-d arrays and its ufuncs called with a positional ``out``: numpy
-# converts a Python float operand on every call (~40 % of a small in-place operation's time)
-_mul, _add, _sub, _div, _exp, _abs, _copysign = np.multiply, np.add, np.subtract, np.divide, np.exp, np.absolute, np.copysign
-_C_M05, _C_ONE, _C_HALF = np.array(-0.5), np.array(1.0), np.array(0.5)
-_C_K, _C_INV = np.array(_AS_K), np.array(_INV_SQRT2PI)
-_C_A1, _C_A2, _C_A3, _C_A4, _C_A5 = (np.array(a) for a in (1.061405429, 1.453152027, 1.421413741, 0.284496736, 0.254829592))
-
-
-def _cdf_pdf(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(normal_cdf(z), pdf(z)) sharing the one exp (the fits need both at every step)."""
-    # in place, the same operations in the same order as the plain expressions
-    # e = exp(-0.5 z^2), t = 1 / (1 + k |z|), y = 1 - poly(t) t e (no temporaries: it runs ~75x per image)
-    z = np.asarray(z, dtype=np.float64)
-    e = _mul(z, _C_M05)  # z * -0.5
-    _mul(e, z, e)
-    _exp(e, e)
-    t = _abs(z)
-    _mul(t, _C_K, t)
-    _add(t, _C_ONE, t)
-    _div(_C_ONE, t, t)  # 1 / t
-    y = _mul(t, _C_A1)
-    _sub(y, _C_A2, y)
-    _mul(y, t, y)
-    _add(y, _C_A3, y)
-    _mul(y, t, y)
-    _sub(y, _C_A4, y)
-    _mul(y, t, y)
-    _add(y, _C_A5, y)
-    _mul(y, t, y)
-    _mul(y, e, y)
-    _sub(_C_ONE, y, y)  # 1 - y
-    _copysign(y, z, y)
-    _mul(y, _C_HALF, y)
-    _add(y, _C_HALF, y)
-    _mul(e, _C_INV, e)
-    return y, e
-
-
-#: Stop when a step lowers the cost by less than this fraction (1e-4 -> 1e-3 saves ~1 ms per
-#: image; bench: final errors unchanged to 0.01 px).
-LM_REL_TOL = 1e-3
-
-
-def _levenberg_marquardt(fun, p0, lo, hi, iterations=12, lam=1e-2):
-    """Minimise ||r(p)||^2 with box bounds by clipping; ``fun(p, jac) -> (r, J)``: J is None
-    (``jac`` false), the Jacobian or a function of no arguments returning it - evaluated only
-    for the points kept (about one trial step in six is rejected, its Jacobian never needed).
-    """
-    lo = np.asarray(lo, dtype=np.float64)
-    hi = np.asarray(hi, dtype=np.float64)
-    p = _clip(np.asarray(p0, dtype=np.float64), lo, hi)
-    r, J = fun(p, True)
-    if callable(J):
-        J = J()
-    cost = float(r.dot(r))  # (ndarray.dot: the same BLAS dot as r @ r, less dispatch)
-    n = len(p)
-    M = np.empty((n, n))
-    M_diag = M.reshape(-1)[:: n + 1]  # a view of M's diagonal
-    # np.linalg.solve's own kernel without its per-call wrapper and errstate: a singular
-    # system comes back non-finite (the residuals and Jacobians here are always finite, the
-    # parameters clipped to finite bounds), which is where np.linalg.solve raises LinAlgError
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
-        for _ in range(iterations):
-            Jt = J.T
-            JtJ = Jt.dot(J)  # = J.T @ J (the same BLAS syrk call, less dispatch)
-            g = -Jt.dot(r)
-            diag = JtJ.diagonal().copy()
-            diag[diag <= 0] = 1e-9
-            improved = False
-            rel = 0.0
-            for _ in range(6):
-                # JtJ + lam diag(diag): only the diagonal changes (off it, x + 0.0 == x);
-                # in one buffer (the kernel copies its input)
-                np.copyto(M, JtJ)
-                M_diag += lam * diag
-                step = _solve1(M, g, signature="dd->d")
-                if not _all(_isfinite(step)):
-                    lam *= 10
-                    continue
-                pn = _clip(p + step, lo, hi)
-                rn, Jn = fun(pn, True)
-                cn = float(rn.dot(rn))
-                if cn < cost:
-                    rel = (cost - cn) / max(cost, 1e-12)
-                    p, cost, r, J = pn, cn, rn, (Jn() if callable(Jn) else Jn)
-                    lam = max(lam / 3, 1e-7)
-                    improved = True
-                    break
-                lam *= 8
-            if not improved or rel < LM_REL_TOL:
-                break
-    return p, r, J, cost
 
 
 @dataclass(frozen=True)
@@ -566,39 +470,7 @@ def fit_seam_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: f
     if not curvature:
         lo[7] = hi[7] = 0.0
 
-    def fun(p, jac=True):
-        A, B, G1, G2, sig, c0, c1, c2, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
-        c = c0 + c1 * s + c2 * s * s
-        # the three edges' z in one array: one _cdf_pdf call (the same element-wise operations)
-        Z = np.empty((3, len(v)))
-        zl, zc, zr = Z
-        np.divide(t - c, sig, out=zc)
-        h = w / (2 * sig)
-        np.add(zc, h, out=zl)
-        np.subtract(zc, h, out=zr)
-        (Fl, Fc, Fr), (fl, fc, fr) = _cdf_pdf(Z)
-        r = A + (G1 - A) * Fl + (G2 - G1) * Fc + (B - G2) * Fr - v
-        if not jac:
-            return r, None
-
-        def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            al, ac, ar = (G1 - A) * fl, (G2 - G1) * fc, (B - G2) * fr
-            dc = -(al + ac + ar) / sig
-            J = np.empty((len(v), 9))
-            J[:, 0] = 1 - Fl
-            J[:, 1] = Fr
-            J[:, 2] = Fl - Fc
-            J[:, 3] = Fc - Fr
-            J[:, 4] = -(al * zl + ac * zc + ar * zr) / sig
-            J[:, 5] = dc
-            J[:, 6] = dc * s
-            J[:, 7] = J[:, 6] * s if curvature else 0.0  # = dc * s * s
-            J[:, 8] = (al - ar) / (2 * sig)
-            return J
-
-        return r, jacobian
-
-    p, r, J, cost = _levenberg_marquardt(fun, p0, lo, hi, iterations=12)
+    p, cost = stepfit.fit(stepfit.MODEL_BAND2, p0, lo, hi, s, t, v, (float(curvature),), iterations=12)
     A, B, G1, G2, sig, c0, c1, c2, w = p
     conv = bool(np.all(np.isfinite(p)) and lo[5] < c0 < hi[5])
     return SeamProfile(np.array([c0, c1, c2]), float(w), float(A), float(B), float(0.5 * (G1 + G2)), float(sig),
@@ -634,39 +506,7 @@ def _fit_band(s: np.ndarray, t: np.ndarray, values: np.ndarray, width0: float, c
     if not curvature:
         lo[6] = hi[6] = 0.0
 
-    def fun(p, jac=True):
-        A, B, G, sig, c0, c1, c2, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
-        c = c0 + c1 * s + c2 * s * s
-        Z = np.empty((2, len(v)))
-        zl, zr = Z
-        tc = t - c
-        np.add(tc, w / 2, out=zl)
-        zl /= sig
-        np.subtract(tc, w / 2, out=zr)
-        zr /= sig
-        (Fl, Fr), (fl, fr) = _cdf_pdf(Z)
-        model = A + (G - A) * Fl + (B - G) * Fr
-        r = model - v
-        if not jac:
-            return r, None
-
-        def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            al, ar = (G - A) * fl, (B - G) * fr  # shared products (the same operations)
-            dc = -(al + ar) / sig
-            J = np.empty((len(v), 8))
-            J[:, 0] = 1 - Fl
-            J[:, 1] = Fr
-            J[:, 2] = Fl - Fr
-            J[:, 3] = -(al * zl + ar * zr) / sig
-            J[:, 4] = dc
-            J[:, 5] = dc * s
-            J[:, 6] = J[:, 5] * s if curvature else 0.0  # = dc * s * s
-            J[:, 7] = (al - ar) / (2 * sig)
-            return J
-
-        return r, jacobian
-
-    p, r, J, cost = _levenberg_marquardt(fun, p0, lo, hi, iterations=9)
+    p, cost = stepfit.fit(stepfit.MODEL_BAND, p0, lo, hi, s, t, v, (float(curvature),), iterations=9)
     A, B, G, sig, c0, c1, c2, w = p
     conv = bool(np.all(np.isfinite(p)) and lo[4] < c0 < hi[4])
     return SeamProfile(np.array([c0, c1, c2]), float(w), float(A), float(B), float(G), float(sig), float(np.sqrt(cost / len(v))), len(v), conv)
@@ -727,38 +567,9 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     P0 = float(fast_median(inn)) if len(inn) else float(v.mean())
     T0 = float(fast_median(out)) if len(out) else float(v.mean())
 
-    def single(p, jac=True):
-        # levels are linear ramps in s on each side (a contact shadow on the table, shading
-        # towards the edge): constant levels would pull the step towards the ramp
-        P, T, sig, c0, c1, gP, gT = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
-        e = c0 + c1 * t
-        d = s - e
-        z = d / sig
-        F, f = _cdf_pdf(z)
-        inner = P + gP * d
-        outer = T + gT * d
-        r = inner + (outer - inner) * F - v
-        if not jac:
-            return r, None
-
-        def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            J = np.empty((len(v), 7))
-            omF = 1 - F
-            q = -(outer - inner) * f  # shared by columns 2 and 3 (the same operations)
-            J[:, 0] = omF
-            J[:, 1] = F
-            J[:, 2] = q * z / sig
-            J[:, 3] = q / sig - gP * omF - gT * F
-            J[:, 4] = J[:, 3] * t
-            J[:, 5] = d * omF
-            J[:, 6] = d * F
-            return J
-
-        return r, jacobian
-
     lo1 = np.array([-50, -50, 0.3, b0 - 5, -3.0, -20.0, -20.0])
     hi1 = np.array([320, 320, 4.0, b0 + 5, 3.0, 20.0, 20.0])
-    p1, r1, _, cost1 = _levenberg_marquardt(single, [P0, T0, 0.8, b0, 0.0, 0.0, 0.0], lo1, hi1)
+    p1, cost1 = stepfit.fit(stepfit.MODEL_STEP, [P0, T0, 0.8, b0, 0.0, 0.0, 0.0], lo1, hi1, s, t, v)
     best = StepEdge(np.array([p1[3], p1[4]]), 0.0, float(p1[0]), float(p1[1]), float(p1[1]), float(p1[2]), float(np.sqrt(cost1 / len(v))), len(v), False)
     if not double or (not strip and best.rms <= 1.5 * noise + 0.5):
         return best
@@ -772,61 +583,14 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     for h0 in STRIP_STARTS if strip else (2.5, 6.0):
         if p1[3] + h0 > smax - 1:
             continue
-
-        def dbl(p, jac=True):
-            P, W, T, sig, c0, c1, hgt, sig2, gT = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
-            e1 = c0 + c1 * t
-            d1 = s - e1
-            d2 = d1 - hgt
-            Z = np.empty((2, len(v)))
-            z1, z2 = Z
-            np.divide(d1, sig, out=z1)
-            np.divide(d2, sig2, out=z2)
-            (F1, F2), (f1, f2) = _cdf_pdf(Z)
-            far = T + gT * d2
-            r = P + (W - P) * F1 + (far - W) * F2 - v
-            if not jac:
-                return r, None
-
-            def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-                J = np.empty((len(v), 9))
-                J[:, 0] = 1 - F1
-                J[:, 1] = F1 - F2
-                J[:, 2] = F2
-                q1 = -(W - P) * f1  # shared products (the same operations)
-                q2 = -(far - W) * f2
-                J[:, 3] = q1 * z1 / sig
-                de2 = q2 / sig2 - gT * F2  # d r / d e2
-                J[:, 4] = q1 / sig + de2
-                J[:, 5] = J[:, 4] * t
-                J[:, 6] = de2
-                J[:, 7] = q2 * z2 / sig2
-                J[:, 8] = d2 * F2
-                return J
-
-            return r, jacobian
-
         g_hi = 20.0 if strip else 0.0
         lo2 = np.array([-50, -50, -50, 0.3, b0 - 5, -3.0, 0.8 if strip else 1.0, 0.3, -g_hi])
         hi2 = np.array([320, 320, 320, 4.0, b0 + 5, 3.0, 30.0, 4.0, g_hi])
         mid = float(fast_median(v[(s > p1[3] + 0.5) & (s < p1[3] + h0)])) if np.any((s > p1[3] + 0.5) & (s < p1[3] + h0)) else T0
         if strip:
-            p2, r2, _, cost2 = _levenberg_marquardt(dbl, [p1[0], mid, p1[1], p1[2], p1[3], p1[4], h0, p1[2], 0.0], lo2, hi2)
-        else:
-            def dbl1(q, jac=True):  # one blur for both steps, a flat far level
-                r, jac9 = dbl(np.concatenate([q, [q[3], 0.0]]), jac)
-                if jac9 is None:
-                    return r, None
-
-                def jacobian():
-                    J = jac9()
-                    J7 = J[:, :7].copy()
-                    J7[:, 3] += J[:, 7]
-                    return J7
-
-                return r, jacobian
-
-            q2, r2, _, cost2 = _levenberg_marquardt(dbl1, [p1[0], mid, p1[1], p1[2], p1[3], p1[4], h0], lo2[:7], hi2[:7])
+            p2, cost2 = stepfit.fit(stepfit.MODEL_STEP2, [p1[0], mid, p1[1], p1[2], p1[3], p1[4], h0, p1[2], 0.0], lo2, hi2, s, t, v)
+        else:  # one blur for both steps, a flat far level
+            q2, cost2 = stepfit.fit(stepfit.MODEL_STEP2_ONE_BLUR, [p1[0], mid, p1[1], p1[2], p1[3], p1[4], h0], lo2[:7], hi2[:7], s, t, v)
             p2 = np.concatenate([q2, [q2[3], 0.0]])
         if best_d is None or cost2 < best_d[1]:
             best_d = (p2, cost2)
@@ -898,40 +662,6 @@ def fit_shoulder_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, band:
     sspan = max(np.ptp(s), 1.0)
     bright = max(A0, B0) + 5.0
 
-    def fun(p, jac=True):
-        A, B, G, F, sig, c0, c1, c2, wc, wf = p
-        c = c0 + c1 * s + c2 * s * s
-        Z = np.empty((3, len(v)))
-        z1, z2, z3 = Z
-        np.subtract(t, c, out=z2)
-        z2 /= sig
-        h = wc / (2 * sig)
-        np.add(z2, h, out=z1)
-        z2 -= h
-        np.subtract(z2, wf / sig, out=z3)
-        (F1, F2, F3), (f1, f2, f3) = _cdf_pdf(Z)
-        r = A + (G - A) * F1 + (F - G) * F2 + (B - F) * F3 - v
-        if not jac:
-            return r, None
-
-        def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            a1, a2, a3 = (G - A) * f1 / sig, (F - G) * f2 / sig, (B - F) * f3 / sig
-            dc = -(a1 + a2 + a3)
-            J = np.empty((len(v), 10))
-            J[:, 0] = 1 - F1
-            J[:, 1] = F3
-            J[:, 2] = F1 - F2
-            J[:, 3] = F2 - F3
-            J[:, 4] = -(a1 * z1 + a2 * z2 + a3 * z3)
-            J[:, 5] = dc
-            J[:, 6] = dc * s
-            J[:, 7] = dc * s * s if curvature else 0.0
-            J[:, 8] = (a1 - a2 - a3) / 2
-            J[:, 9] = -a3
-            return J
-
-        return r, jacobian
-
     best = None
     for wc0 in SHOULDER_CREVICE_STARTS:
         for wf0 in SHOULDER_FACE_STARTS:
@@ -942,7 +672,7 @@ def fit_shoulder_profile(s: np.ndarray, t: np.ndarray, values: np.ndarray, band:
             hi = np.array([320, 320, 320, bright, 3.0, c_band + 4, 1.0, 2.0 / sspan, 12.0, max_face_px])
             if not curvature:
                 lo[7] = hi[7] = 0.0
-            p, r, J, cost = _levenberg_marquardt(fun, np.clip(p0, lo, hi), lo, hi, iterations=40)
+            p, cost = stepfit.fit(stepfit.MODEL_SHOULDER, p0, lo, hi, s, t, v, (float(curvature),), iterations=40)
             if best is None or cost < best[1]:
                 best = (p, cost, lo, hi)
     p, cost, lo, hi = best
@@ -978,37 +708,7 @@ def band_edge_blurs(s: np.ndarray, t: np.ndarray, values: np.ndarray, band: Seam
     hi = np.array([320, 320, 320, 4.0, 4.0, c[0] + 3, 1.0, 40.0])
     p0 = _clip(p0, lo, hi)
 
-    def fun(p, jac=True):
-        A, B, G, s1, s2, c0, c1, w = p.tolist()  # Python floats: the same IEEE values, cheaper scalar arithmetic
-        cc = c0 + c1 * s + c[2] * s * s
-        Z = np.empty((2, len(v)))
-        zl, zr = Z
-        tc = t - cc
-        np.add(tc, w / 2, out=zl)
-        zl /= s1
-        np.subtract(tc, w / 2, out=zr)
-        zr /= s2
-        (Fl, Fr), (fl, fr) = _cdf_pdf(Z)
-        r = A + (G - A) * Fl + (B - G) * Fr - v
-        if not jac:
-            return r, None
-
-        def jacobian():  # built only for accepted steps (see _levenberg_marquardt)
-            J = np.empty((len(v), 8))
-            J[:, 0] = 1 - Fl
-            J[:, 1] = Fr
-            J[:, 2] = Fl - Fr
-            J[:, 3] = -(G - A) * fl * zl / s1
-            J[:, 4] = -(B - G) * fr * zr / s2
-            dc = -((G - A) * fl / s1 + (B - G) * fr / s2)
-            J[:, 5] = dc
-            J[:, 6] = dc * s
-            J[:, 7] = ((G - A) * fl / s1 - (B - G) * fr / s2) / 2
-            return J
-
-        return r, jacobian
-
-    p, *_ = _levenberg_marquardt(fun, p0, lo, hi, iterations=12)
+    p, _ = stepfit.fit(stepfit.MODEL_EDGE_BLURS, p0, lo, hi, s, t, v, (float(c[2]),), iterations=12)
     if not np.all(np.isfinite(p)):
         return None
     return float(p[3]), float(p[4])
