@@ -32,6 +32,7 @@ from .log import bind_job, get_logger
 from .plc import JOB_COMMANDS, Peer, PlcError, PlcServer, Reply, Request
 from .robot.base import Controller, ControllerError
 from .systemd import Notifier
+from .vision import stepfit
 
 log = get_logger("swpd.service")
 
@@ -172,7 +173,15 @@ class Service:
     # -- life cycle --------------------------------------------------------------------
 
     async def start(self) -> None:
-        """Cameras, controller, PLC socket, then READY=1. StartupError with one line."""
+        """Vision kernels, cameras, controller, PLC socket, then READY=1. StartupError with one line."""
+        self.notifier.status("starting: vision")
+        # the compiled fit kernels load (or compile) now, not in the first job's time
+        t0 = time.monotonic()
+        await asyncio.to_thread(stepfit.warm_up)
+        log.info("vision kernels loaded", seconds=round(time.monotonic() - t0, 2))
+        if stepfit.CACHE_MISSING:
+            log.warning("vision kernels are compiled at every start: no writable numba cache folder "
+                        "(set NUMBA_CACHE_DIR; the systemd unit uses /var/cache/swpd)")
         self.notifier.status("starting: cameras")
         try:
             await self.camera.open()
