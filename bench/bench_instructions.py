@@ -15,8 +15,10 @@ assumption that both do the same kind of work (the same instructions per cycle).
 
 DIR is a folder of rendered pairs written by ``bench_detect.py --cache DIR --cases-per-scene 24``
 (without it, those pairs are rendered into a temporary folder first, ~1 minute); each ``--tree``
-is a checkout of swpd (``git worktree add /tmp/old COMMIT``); default: this tree. About 4
-minutes per tree for the default 42 images (valgrind runs Python ~50x slower).
+is a checkout of swpd (``git worktree add /tmp/old COMMIT``); default: this tree. About 15
+minutes per tree for the default 42 images (valgrind runs Python ~50x slower, and importing
+numba under it takes ~5 minutes; three runs per tree: one to fill numba's cache of kernels
+compiled for valgrind's CPU, one without images, one with).
 """
 
 from __future__ import annotations
@@ -117,6 +119,9 @@ def _report(args, cache: Path) -> int:
     first = None
     print(f"detect_swp under callgrind, every {args.stride}th cached image (butt / V / closed / occluded / glare)")
     for tree in trees:
+        # numba compiles the fit kernels for the CPU valgrind reports (not the host's) and caches
+        # them: a first run fills that cache, so that neither counted run includes compiling
+        _count(tree, cache, args.stride, 0)
         base, available = _count(tree, cache, args.stride, 0)
         total, _ = _count(tree, cache, args.stride, available)
         per_image = (total - base) / max(available, 1)
