@@ -4,6 +4,9 @@ give (written here independently with numpy), and the solver recovers known para
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from swpd.vision import fit, stepfit
 
@@ -116,3 +119,22 @@ def test_kernels_work_without_a_writable_cache_folder():
     import sys
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(range(len(stepfit.N_PARAMS))),
+       arrays(np.float64, st.integers(1, 80), elements=st.floats(0, 255)),
+       st.integers(0, 2**31 - 1))
+def test_any_grey_values_and_start_give_parameters_within_the_bounds(model, v, seed):
+    rng = np.random.default_rng(seed)
+    n = stepfit.N_PARAMS[model]
+    s = rng.uniform(-10, 10, len(v))
+    t = rng.uniform(-10, 10, len(v))
+    lo = np.array([-50.0] * n)
+    hi = np.array([320.0] * n)
+    lo[[i for i in range(n) if i >= 3]] = 0.3  # blurs and widths > 0 (the positions too: harmless)
+    hi[[i for i in range(n) if i >= 3]] = 6.0
+    p0 = rng.uniform(lo, hi)
+    p, cost = stepfit.fit(model, p0, lo, hi, s, t, v, (float(seed % 2),), iterations=8)
+    assert np.all(np.isfinite(p)) and np.isfinite(cost)
+    assert np.all(p >= lo) and np.all(p <= hi)
