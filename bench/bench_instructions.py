@@ -34,7 +34,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The child: the same images and order for every tree; argv = cache, stride, how many to run.
+#: scenes not counted (lap and tee views take other paths): by name prefix
+SKIPPED_SCENES = ("lap-", "tee-")
+
+# The child: the same images and order for every tree; argv = cache, stride, how many to run,
+# the skipped scene prefixes (comma-separated).
 CHILD = r"""
 import glob, sys
 import numpy as np, cv2
@@ -42,10 +46,11 @@ cv2.setNumThreads(1)
 from swpd import config
 from swpd.vision.swp import detect_swp
 cache, stride, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+SKIPPED = tuple(sys.argv[4].split(','))
 settings = config.load().vision
 images = []
 for f in sorted(glob.glob(cache + '/*.npz')):
-    if f.rsplit('/', 1)[1].startswith(('lap-', 'tee-')):
+    if f.rsplit('/', 1)[1].startswith(SKIPPED):
         continue
     z = np.load(f, allow_pickle=True)
     images += [z['left'], z['right']]
@@ -64,7 +69,7 @@ def _count(tree: Path, cache: Path, stride: int, n: int) -> tuple[int, int]:
         # a fixed hash seed: str hashes (set and dict layouts) would vary the count per process
         env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
         cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={tmp}/cg.out",
-               sys.executable, "-c", CHILD, str(cache), str(stride), str(n)]
+               sys.executable, "-c", CHILD, str(cache), str(stride), str(n), ",".join(SKIPPED_SCENES)]
         p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tmp)
         if p.returncode != 0:
             raise RuntimeError(f"callgrind run failed ({tree}):\n{p.stderr[-2000:]}")
@@ -107,7 +112,7 @@ def _render_cases(folder: Path) -> None:
 
     calib = calibration.load(ROOT / "config" / "calibration.example.yaml")
     for name in sc.available_scenes():
-        if name.startswith(("lap-", "tee-")):
+        if name.startswith(SKIPPED_SCENES):
             continue
         scene = sc.load_scene(name)
         for i, pose, knobs in bench_detect._cases(scene, calib, 24):
