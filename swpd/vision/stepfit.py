@@ -123,6 +123,8 @@ def _band(p, s, t, v, aux, r, J):
 
 @_compiled
 def _step(p, s, t, v, aux, r, J):
+    # levels are linear ramps in s on each side (a contact shadow on the table, shading
+    # towards the edge): constant levels would pull the step towards the ramp
     P, T, sig, c0, c1, gP, gT = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
     for i in range(v.shape[0]):
         ti = t[i]
