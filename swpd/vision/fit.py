@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swpd.vision import stepfit
+from . import stepfit
 
 __all__ = [
     "Curve",

@@ -370,7 +370,8 @@ def levenberg_marquardt(model, p0, lo, hi, s, t, v, aux, iterations, lam):
 
 def fit(model: int, p0, lo, hi, s: np.ndarray, t: np.ndarray, v: np.ndarray, aux=(0.0,), iterations: int = 12,
         lam: float = 1e-2) -> tuple[np.ndarray, float]:
-    """:func:`levenberg_marquardt` on float64 copies of the inputs: (p, cost)."""
+    """:func:`levenberg_marquardt` on the inputs as contiguous float64 arrays (converted only when
+    they are not): (p, cost)."""
     f8 = np.float64
     return levenberg_marquardt(model, np.asarray(p0, f8), np.asarray(lo, f8), np.asarray(hi, f8),
                                np.ascontiguousarray(s, f8), np.ascontiguousarray(t, f8), np.ascontiguousarray(v, f8),
