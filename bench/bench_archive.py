@@ -25,7 +25,8 @@ sys.path.insert(0, str(ROOT))
 from swpd.config import Settings, replace  # noqa: E402
 from swpd.journal import Journal  # noqa: E402
 from swpd.plc import Reply, Request  # noqa: E402
-from swpd.service import Job, Pipeline  # noqa: E402
+from swpd.pipeline import Pipeline  # noqa: E402
+from swpd.service import Job  # noqa: E402
 from swpd.sim.fake import FakeController  # noqa: E402
 from swpd.sim.render import render_pair  # noqa: E402
 from swpd.sim.robot import RobotModel  # noqa: E402

@@ -34,7 +34,8 @@ async def _bench(args) -> int:
 
     log.configure("json", "warning")   # before the daemon modules bind their loggers
     from swpd.plc import parse_reply
-    from swpd.service import Assembly, Service, StartupError
+    from swpd.assembly import Assembly, StartupError
+    from swpd.service import Service
     from swpd.sim.render import render_pair
 
     settings = config.replace(config.load(args.config), plc__port=0, modbus__port=0, sim__enabled=True)

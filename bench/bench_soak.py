@@ -35,7 +35,8 @@ from swpd.log import configure as configure_logging
 from swpd.plc import parse_reply
 from swpd.robot import transaction
 from swpd.robot.factory import make_controller
-from swpd.service import Detection, Service
+from swpd.pipeline import Detection
+from swpd.service import Service
 from swpd.sim.fake import FakeCell
 from swpd.sim.faults import Faults
 from swpd.sim.udp_proxy import Delivery, UdpFaultProxy, random_rule

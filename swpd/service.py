@@ -20,23 +20,26 @@ import asyncio
 import itertools
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from . import handoff, motion
-from .camera import CameraError, SimContext, StereoCamera, open_cameras
+from .assembly import Assembly, StartupError, capture_pose_of
+from .camera import CameraError, StereoCamera
+from .daemon_state import DaemonLifecycle, DaemonState, JobPhase, Phase, approach, recapture
 from .geometry import Pose
 from .journal import Journal
 from .log import RateLimited, bind_job, get_logger
 from .modbus.daemon import modbus_for
+from .pipeline import Detection, Pipeline
 from .plc import JOB_COMMANDS, Peer, PlcError, PlcServer, Reply, Request
 from .recipes import Recipe, RecipeError, book_for
 from .robot.base import Controller, ControllerError
 from .robot.transaction import HoldReport, transactions_for
 from . import seamguide
-from .seamguide import SeamGuideRefused, StereoViews, torch_target as seam_torch_target
+from .seamguide import SeamGuideRefused, torch_target as seam_torch_target
 from .systemd import Notifier
 from .vision import stepfit
 from .web import WebServer
@@ -54,94 +57,6 @@ JOB_END_TIMEOUT_S = 5.0
 STATUS_WAIT_S = 2.0
 
 
-class StartupError(Exception):
-    """Start-up could not complete; ``str()`` is one line for the operator."""
-
-
-# ---------------------------------------------------------------------------------------
-# Detection pipeline (pure; runs in a worker thread)
-
-
-@dataclass
-class Detection:
-    capture_pose: Pose
-    swp_base: np.ndarray              # (3,) robot base frame, mm
-    ewp_base: np.ndarray | None
-    swp_camera: np.ndarray            # (3,) left camera frame, mm
-    confidence: float
-    ray_gap_mm: float
-    epipolar_px: float
-    doubt: str | None                 # why it must not be moved on, or None
-    ewp_note: str | None = None       # why there is no EWP, when there is none
-    swp_px: dict = field(default_factory=dict)
-    timings_ms: dict = field(default_factory=dict)
-    uncertainty_mm: float = float("nan")  # 1-sigma, worst direction (swpd.stereo.uncertainty)
-    images: tuple = ()                # the two ImageDetections (left, right), for the archive
-    views: Any = None                 # swpd.seamguide.StereoViews (the seam frame needs the pair)
-
-
-class RefusedPair(PlcError):
-    """A refused pair (NOTFOUND, RANGE) with both images' detections (the archive draws why)."""
-
-    def __init__(self, code: str, message: str, images: tuple):
-        super().__init__(code, message)
-        self.images = images
-
-
-class Pipeline:
-    """detect_pair -> triangulate/check -> camera_to_base, with the paper's refusals."""
-
-    def __init__(self, settings, calib):
-        self.settings = settings
-        self.calib = calib
-
-    def run(self, left: np.ndarray, right: np.ndarray, capture_pose: Pose, vision=None) -> Detection:
-        from .stereo.calibration import CalibrationError
-        from .stereo.handeye import camera_to_base
-        from .stereo.triangulate import check, triangulate
-        from .stereo.uncertainty import outside_working_range, propagate, refusal, too_uncertain
-        from .vision.swp import detect_pair
-
-        try:
-            self.calib.check_image(left, "left image")
-            self.calib.check_image(right, "right image")
-        except CalibrationError as exc:
-            raise PlcError("CAMERA", str(exc)) from None
-        t0 = time.perf_counter()
-        dl, dr = detect_pair(left, right, vision or self.settings.vision, self.calib)
-        t1 = time.perf_counter()
-        for side, d in (("left", dl), ("right", dr)):
-            if not d.ok or d.swp_px is None:
-                raise RefusedPair("NOTFOUND", f"no SWP in the {side} image: {d.reason or 'not found'}", (dl, dr))
-        tri = triangulate(self.calib, dl.swp_px, dr.swp_px)
-        stereo = self.settings.stereo
-        doubt = check(tri, stereo)
-        unc = propagate(self.calib, dl.swp_px, dr.swp_px, stereo.pixel_sigma_px)
-        if doubt is None and (why := outside_working_range(float(tri.point_mm[2]), stereo, self.calib)):
-            raise RefusedPair("RANGE", f"SWP: {why}", (dl, dr))
-        doubt = doubt or too_uncertain(unc.worst_mm, stereo)
-        confidence = float(min(dl.confidence, dr.confidence))
-        swp_base = camera_to_base(self.calib, capture_pose, tri.point_mm)
-        ewp_base, ewp_note = None, None
-        if dl.ewp_px is not None and dr.ewp_px is not None:
-            tri_e = triangulate(self.calib, dl.ewp_px, dr.ewp_px)
-            ewp_note = refusal(self.calib, tri_e, dl.ewp_px, dr.ewp_px, stereo)
-            if ewp_note is None:
-                ewp_base = camera_to_base(self.calib, capture_pose, tri_e.point_mm)
-        else:
-            ewp_note = "no end position in " + ("both images" if dl.ewp_px is None and dr.ewp_px is None
-                                                 else "the left image" if dl.ewp_px is None else "the right image")
-        t2 = time.perf_counter()
-        return Detection(
-            capture_pose=capture_pose, swp_base=np.asarray(swp_base, float), ewp_base=ewp_base,
-            swp_camera=np.asarray(tri.point_mm, float), confidence=confidence,
-            ray_gap_mm=float(tri.ray_gap_mm), epipolar_px=float(tri.epipolar_px), doubt=doubt,
-            ewp_note=ewp_note, swp_px={"left": list(dl.swp_px), "right": list(dr.swp_px)},
-            timings_ms={"detection": (t1 - t0) * 1e3, "triangulation": (t2 - t1) * 1e3},
-            uncertainty_mm=unc.worst_mm, images=(dl, dr), views=StereoViews(left, right, dl, dr),
-        )
-
-
 # ---------------------------------------------------------------------------------------
 # Jobs
 
@@ -153,7 +68,7 @@ class Job:
     peer: str
     started: float
     task: asyncio.Task | None = None
-    phase: str = "starting"
+    phase: JobPhase = JobPhase(Phase.STARTING)   # set by Service._set_phase only
     cancel_code: str | None = None     # ABORTED / SHUTDOWN once cancelled
     cancel_note: str = ""
     holding: asyncio.Future | None = None  # the hold tried when it was cancelled (a HoldReport)
@@ -201,7 +116,7 @@ class Service:
         self.web = WebServer(settings.http, self)
         self.recipes = book_for(settings)
         self.modbus = modbus_for(self)   # the same handler: one job at a time across both
-        self.state = "starting"
+        self.lifecycle = DaemonLifecycle()   # the only place the state changes (swpd.daemon_state)
         self.job: Job | None = None
         self._ids = itertools.count(1)
         self._id_prefix = time.strftime("%H%M%S")
@@ -257,7 +172,7 @@ class Service:
         await self._start_modbus()
         await self.journal.open()
         await self.web.start()
-        self.state = "idle"
+        self.lifecycle.to(DaemonState.IDLE)
         self.journal.changed()
         host, port = self.plc.address
         info = self.controller.link_info()
@@ -288,10 +203,10 @@ class Service:
         await self.shutdown(why())
 
     async def shutdown(self, why: str = "SIGTERM") -> None:
-        if self.state == "stopped":
+        if self.state is DaemonState.STOPPED:
             return
         log.info("stopping", why=why)
-        self.state = "stopping"
+        self.lifecycle.to(DaemonState.STOPPING)
         self.notifier.stopping(f"stopping ({why})")
         await self.plc.stop_listening()
         job = self.job
@@ -312,7 +227,7 @@ class Service:
         await self.journal.close()
         await self.controller.close()
         self.notifier.close()
-        self.state = "stopped"
+        self.lifecycle.to(DaemonState.STOPPED)
         log.info("stopped")
 
     async def _watchdog(self, interval: float) -> None:
@@ -337,11 +252,18 @@ class Service:
             return f"job {self.job.id} {self.job.command}: {self.job.phase}; PLC {host}:{port}"
         return f"{self.state}; PLC {host}:{port}; link {self.controller.link_info().transport}; last {self.last}"
 
-    def _set_phase(self, phase: str) -> None:
+    @property
+    def state(self) -> DaemonState:
+        """The daemon's state; it changes only through ``self.lifecycle`` (swpd.daemon_state)."""
+        return self.lifecycle.state
+
+    def _set_phase(self, phase: Phase | JobPhase) -> None:
+        """The running job's phase: a :class:`Phase` member (with its number or leg, a JobPhase)."""
+        phase = JobPhase.of(phase)
         if self.job is not None:
             self.job.phase = phase
             self.journal.changed()
-            log.info("phase", phase=phase)
+            log.info("phase", phase=str(phase))
             self.notifier.status(self._status_line())
 
     # -- requests ----------------------------------------------------------------------
@@ -423,8 +345,7 @@ class Service:
                 await asyncio.wait({job.task}, timeout=JOB_END_TIMEOUT_S)
         if self.job is job and job.task is not None and job.task.done():
             self.job = None
-            if self.state == "busy":
-                self.state = "idle"
+            self.lifecycle.job_ended()
         return report
 
     async def _reset(self) -> Reply:
@@ -447,7 +368,7 @@ class Service:
         return Reply.okay("RESET", servo=st.servo_on, held=st.held, alarm=st.alarm or st.error)
 
     async def _run_job(self, request: Request, peer: Peer) -> Reply:
-        if self.state != "idle" or self.job is not None:
+        if self.state is not DaemonState.IDLE or self.job is not None:
             if self.job is not None:
                 raise PlcError("BUSY", f"job {self.job.id} ({self.job.command}) in progress")
             raise PlcError("NOTREADY", f"daemon is {self.state}")
@@ -455,7 +376,7 @@ class Service:
         job = Job(f"{self._id_prefix}-{next(self._ids):04d}", request.command, str(peer), time.monotonic(),
                   recipe=recipe)
         self.job = job
-        self.state = "busy"
+        self.lifecycle.to(DaemonState.BUSY)
         job.task = asyncio.create_task(self._job_body(job, request))
         try:
             await asyncio.wait({job.task})
@@ -466,8 +387,7 @@ class Service:
         finally:
             if self.job is job:
                 self.job = None
-                if self.state == "busy":
-                    self.state = "idle"
+                self.lifecycle.job_ended()
         if job.holding is not None:  # the reply says whether the cancelling hold was confirmed
             await asyncio.wait({job.holding})
         reply = self._job_reply(job)
@@ -565,7 +485,7 @@ class Service:
         """Read the pose, grab the pair, re-read the pose (robot must be still), detect."""
         from .stereo.uncertainty import too_uncertain
 
-        self._set_phase("capture")
+        self._set_phase(Phase.CAPTURE)
         t0 = time.perf_counter()
         try:
             st = await self.controller.read_status()
@@ -587,7 +507,7 @@ class Service:
         if moved > CAPTURE_STILL_MM:
             raise PlcError("ROBOT", f"the robot moved {moved:.2f} mm during the capture")
         t1 = time.perf_counter()
-        self._set_phase("detection")
+        self._set_phase(Phase.DETECTION)
         recipe = self.job.recipe if self.job is not None else None
         # only a recipe naming a joint passes vision settings (other pipelines keep 3 arguments)
         extra = {"vision": recipe.vision_settings(self.settings.vision)} if recipe and recipe.joint else {}
@@ -655,7 +575,7 @@ class Service:
         handed = await self._hand_off(recipe, det, target, m)
         self.journal.move_target(target)
         result = await motion.guide(self.controller, target, m, poll_s=self.poll_s,
-                                    on_phase=lambda ph: self._set_phase(f"{ph} approach"),
+                                    on_phase=lambda leg: self._set_phase(approach(leg)),
                                     orient=self.settings.seam.orient_torch)
         self.approach_dir = result.plan.direction
         self.last_guide = result
@@ -712,7 +632,7 @@ class Service:
     async def _go_to_capture_pose(self, recipe: Recipe, m) -> None:
         if recipe.capture_pose == "current":
             return
-        self._set_phase("to the capture pose")
+        self._set_phase(Phase.TO_CAPTURE_POSE)
         await motion.move_to(self.controller, Pose(*recipe.capture_pose), m, m.fast_speed_mm_s,
                              f"recipe {recipe.label} capture pose", absolute=True, poll_s=self.poll_s)
 
@@ -723,7 +643,7 @@ class Service:
         """Write the result for the robot job (write / both); the reply's ``vars`` fields."""
         if not recipe.writes_variables:
             return {}
-        self._set_phase("writing the robot variables")
+        self._set_phase(Phase.WRITING_VARIABLES)
         return await handoff.hand_off(self.controller, recipe, target, det.ewp_base,
                                       m or recipe.motion_settings(self.settings.motion))
 
@@ -732,7 +652,7 @@ class Service:
         det = await self.capture_and_detect()
         if det.doubt:
             raise PlcError("DOUBT", det.doubt)
-        self._set_phase("seam")
+        self._set_phase(Phase.SEAM)
         try:
             path = await asyncio.to_thread(seamguide.measure_path, det.views, self.calib, det.capture_pose,
                                            self.settings)
@@ -810,7 +730,7 @@ class Service:
         captures = 0  # extra captures made (a pose outside the envelope is skipped, not captured)
         for k, (label, pose) in enumerate(candidates[: m.recapture_attempts]):
             log.info("re-capture", attempt=k + 1, pose=label, why=reasons[-1] if reasons else None)
-            self._set_phase(f"re-capture {k + 1}")
+            self._set_phase(recapture(k + 1))
             try:
                 await motion.move_to(self.controller, pose, m, m.fast_speed_mm_s,
                                      f"re-capture move {k + 1} ({label})", absolute=True, poll_s=self.poll_s)
@@ -850,7 +770,7 @@ class Service:
         if self.stored is None or self.stored.ewp_base is None:
             why = "no stored detection" if self.stored is None else f"the stored detection has no EWP ({self.stored.ewp_note})"
             raise PlcError("NODATA", f"{why}; send DETECT or GUIDE first")
-        self._set_phase("watching for the EWP")
+        self._set_phase(Phase.WATCHING)
         pos, dist, elapsed = await motion.watch_end(
             self.controller, self.stored.ewp_base, self.settings.motion, timeout_s=timeout_s,
             poll_s=max(self.poll_s, 0.02))
@@ -858,7 +778,7 @@ class Service:
         return Reply.okay("WATCH", job=job.id, ewp=self.stored.ewp_base, at=pos.xyz, dist=dist, s=elapsed)
 
     async def _do_leave(self, job: Job, distance: float | None) -> Reply:
-        self._set_phase("leaving")
+        self._set_phase(Phase.LEAVING)
         start, reached = await motion.leave(self.controller, self.settings.motion, direction=self.approach_dir,
                                             distance_mm=distance, poll_s=self.poll_s)
         return Reply.okay("LEAVE", job=job.id, at=reached.xyz,
@@ -866,104 +786,7 @@ class Service:
 
 
 # ---------------------------------------------------------------------------------------
-# Assembly: real hardware or the fake cell
-
-
-def capture_pose_of(scene, calib) -> Pose:
-    """The scene's default capture pose (the robot starts there in fake mode)."""
-    return scene.default_capture_pose(calib)
-
-
-class Assembly:
-    """Everything `swpd run` starts: the fake cell (when sim.enabled), controller, cameras."""
-
-    def __init__(self, settings):
-        self.settings = settings
-        self.cell = None
-        self.calib = None
-        self.controller: Controller | None = None
-        self.camera: StereoCamera | None = None
-
-    async def build(self) -> None:
-        from .stereo.calibration import CalibrationError
-        from .stereo.calibration import load as load_calibration
-
-        s = self.settings
-        try:
-            self.calib = load_calibration(s.calibration_path)
-        except CalibrationError as exc:
-            raise StartupError(f"calibration: {exc}") from None
-        if not self.calib.has_handeye:
-            raise StartupError(f"calibration {s.calibration_path}: no hand-eye (R_cam2tool, t_cam2tool); "
-                               "the daemon needs it to guide the robot")
-        sim_context = None
-        overrides = None
-        if s.sim.enabled:
-            sim_context, overrides = await self._start_cell()
-        self.controller = self._make_controller(overrides)
-        try:
-            if s.sim.external:  # the fake controller is another process: render from the pose read over the link
-                from .sim.remote import remote_rig_context
-
-                sim_context = remote_rig_context(s, self.calib, self.controller)
-            self.camera = open_cameras(s, sim_context)
-        except CameraError as exc:
-            raise StartupError(f"cameras: {exc}") from None
-
-    async def _start_cell(self):
-        from .sim.fake import FakeCell
-        from .sim.scene import SceneError, load_scene
-
-        s = self.settings
-        scene_ref = s.sim.scene
-        if "/" in scene_ref or scene_ref.endswith((".yaml", ".yml", ".json")):
-            scene_ref = str(s.resolve(scene_ref))
-        try:
-            scene = load_scene(scene_ref)
-        except SceneError as exc:
-            raise StartupError(f"sim.scene: {exc}") from None
-        home = capture_pose_of(scene, self.calib)
-        self.cell = FakeCell(scene=scene, calib=self.calib, host="127.0.0.1", hses_port=0, es_port=0,
-                             serial=s.sim.serial, ready=True, home=home,
-                             eserver_dialect=s.sim.eserver_dialect, eserver_keep_alive=s.sim.eserver_keep_alive)
-        try:
-            await self.cell.start()
-        except OSError as exc:
-            raise StartupError(f"sim: cannot start the fake controller: {exc}") from None
-        addrs = self.cell.addresses
-        log.info("fake cell started", scene=s.sim.scene, **{k: v for k, v in addrs.items()})
-        # The controller links go to the cell's servers (ephemeral ports, pty), or straight
-        # to its model for transport "fake".
-        overrides: dict[str, Any] = {"addresses": addrs, "model": self.cell.model}
-        if not addrs.get("serial"):
-            overrides["serial_device"] = None
-        model = self.cell.model
-        from .sim.board_station import sim_rig
-        from .stereo.calibration import CalibrationError
-
-        try:
-            rig = sim_rig(s, self.calib)  # the rig's truth: a knocked bracket differs from the file
-        except CalibrationError as exc:
-            raise StartupError(f"sim.calibration: {exc}") from None
-        return SimContext(scene, rig.true_calib, model.pose, s.sim.seed, board=rig.board), overrides
-
-    def _make_controller(self, overrides) -> Controller:
-        s = self.settings
-        if s.controller.transport == "fake" and self.cell is None:
-            raise StartupError("controller.transport is 'fake' but sim.enabled is false")
-        from .robot.factory import make_controller
-
-        try:
-            return make_controller(s.controller, overrides=overrides)
-        except (ValueError, ControllerError) as exc:
-            raise StartupError(f"controller: {exc}") from None
-
-    async def close(self) -> None:
-        if self.cell is not None:
-            try:
-                await self.cell.close()
-            except Exception as exc:  # noqa: BLE001 - shutting down; say it and go on
-                log.warning("fake cell close failed", error=str(exc))
+# `swpd run`
 
 
 async def run_daemon(settings, *, env=None, stop: asyncio.Event | None = None,
@@ -1001,9 +824,11 @@ async def run_daemon(settings, *, env=None, stop: asyncio.Event | None = None,
         await service.serve(stop, lambda: received[0] if received else "stop requested")
         return 0
     finally:
-        if service is not None and service.state not in ("starting", "stopped"):
+        if service is not None and service.state not in (DaemonState.STARTING, DaemonState.STOPPED):
             await service.shutdown("error")
         await assembly.close()
 
 
-__all__ = ["Service", "Pipeline", "Detection", "Assembly", "StartupError", "run_daemon"]
+# Pipeline, Detection (swpd.pipeline) and Assembly, StartupError, capture_pose_of (swpd.assembly)
+# are re-exported for the callers that still import them from here (bench/bench_guide.py).
+__all__ = ["Service", "Job", "run_daemon", "Pipeline", "Detection", "Assembly", "StartupError", "capture_pose_of"]

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from ..daemon_state import Phase
 from ..log import get_logger
 from ..plc import PlcError, Reply
 from ..stereo.calibration import CalibrationError, StereoCalibration
@@ -49,7 +50,7 @@ def _check_data(service) -> record.CalibrationRecord:
 
 async def check_job(service, job) -> Reply:
     rec = _check_data(service)
-    service._set_phase("calibration check")
+    service._set_phase(Phase.CALIBRATION_CHECK)
     try:
         result = await run_check(service.controller, service.camera, service.calib, rec, service.settings,
                                  return_on_cancel=False, poll_s=service.poll_s)
@@ -70,7 +71,7 @@ async def check_job(service, job) -> Reply:
 
 
 async def calibrate_job(service, job) -> Reply:
-    service._set_phase("automatic calibration")
+    service._set_phase(Phase.AUTO_CALIBRATION)
     t0 = time.monotonic()
     try:
         result = await run_auto(service.controller, service.camera, service.calib, service.settings,

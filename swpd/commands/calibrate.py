@@ -25,9 +25,9 @@ import cv2
 import numpy as np
 
 from .. import config
+from ..assembly import StartupError
 from ..camera import CameraError
 from ..robot.base import ControllerError
-from ..service import StartupError
 from ..stereo import calibration, handeye, zhang
 
 HELP = "Stereo (Zhang) and hand-eye calibration; automatic calibration and its check."
@@ -177,7 +177,7 @@ async def _with_cell(settings, body):
     import asyncio
     import signal
 
-    from ..service import Assembly
+    from ..assembly import Assembly
 
     loop, task = asyncio.get_running_loop(), asyncio.current_task()
     for sig in (signal.SIGINT, signal.SIGTERM):

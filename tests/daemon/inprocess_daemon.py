@@ -3,7 +3,8 @@ triangulation, hand-eye): an async context manager the end-to-end tests share.""
 
 from __future__ import annotations
 
-from swpd.service import Assembly, Service
+from swpd.assembly import Assembly
+from swpd.service import Service
 
 
 class InProcessDaemon:

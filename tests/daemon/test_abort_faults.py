@@ -16,12 +16,14 @@ import pytest
 from swpd import plc
 from swpd.camera import StereoCamera, StereoFrame
 from swpd.config import Settings, replace
+from swpd.daemon_state import DaemonState
 from swpd.geometry import Pose
+from swpd.pipeline import Detection
 from swpd.plc import parse_reply
 from swpd.robot import transaction
 from swpd.robot.base import ControllerTimeout, MoveOutcomeUnknown
 from swpd.robot.factory import make_controller
-from swpd.service import Detection, Service
+from swpd.service import Service
 from swpd.sim.fake import FakeCell, FakeController
 from swpd.sim.robot import RobotModel
 from swpd.sim.silent_server import SilentTcpServer
@@ -86,7 +88,7 @@ async def test_abort_holds_the_robot_with_the_ethernet_server_stuck():
     svc = service(s, ctl)
     try:
         await svc.plc.start()                 # the PLC side only: start-up would fail over first
-        svc.state = "idle"
+        svc.lifecycle.to(DaemonState.IDLE)    # as start() would
         conn = await asyncio.open_connection(*svc.plc.address)
         status = await ask(conn, "STATUS")
         assert status.ok and status.get("robot") == "unknown"     # the 2 s limit ran out
@@ -256,7 +258,7 @@ async def test_status_failures_count_towards_failover():
     svc = service(s, ctl)
     try:
         await svc.plc.start()
-        svc.state = "idle"
+        svc.lifecycle.to(DaemonState.IDLE)    # as start() would
         conn = await asyncio.open_connection(*svc.plc.address)
         first = await ask(conn, "STATUS")
         assert first.get("robot") == "unknown" and first.get("link") == "hses"

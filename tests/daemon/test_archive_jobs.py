@@ -18,7 +18,8 @@ import structlog
 from observed_cell import ObservedCell, cell_settings, rendered, xyz
 from swpd.config import Settings, replace
 from swpd.plc import parse_reply
-from swpd.service import Assembly, Service
+from swpd.assembly import Assembly
+from swpd.service import Service
 from swpd.sim.render import render_pair
 
 

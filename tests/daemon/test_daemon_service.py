@@ -15,8 +15,9 @@ import pytest
 from swpd.camera import CameraError, StereoCamera, StereoFrame
 from swpd.config import Settings, replace
 from swpd.geometry import Pose
+from swpd.pipeline import Detection
 from swpd.plc import PlcError, parse_reply
-from swpd.service import Detection, Service
+from swpd.service import Service
 from swpd.sim.fake import FakeController
 from swpd.sim.robot import RobotModel
 from swpd.stereo.calibration import load as load_calibration
@@ -396,7 +397,7 @@ async def test_ready_status_and_watchdog_on_a_notify_socket(tmp_path):
 
 async def test_start_up_failures_are_one_line_start_up_errors():
     from swpd.robot.base import LinkDown
-    from swpd.service import StartupError
+    from swpd.assembly import StartupError
 
     class DeadLink(FakeController):
         async def connect(self):

@@ -113,7 +113,7 @@ async def test_bad_command_and_unknown_recipe_move_nothing(tmp_path):
 async def test_a_modbus_port_in_use_stops_start_up_with_one_line(tmp_path):
     import socket
 
-    from swpd.service import StartupError
+    from swpd.assembly import StartupError
 
     taken = socket.socket()
     taken.bind(("127.0.0.1", 0))

@@ -11,7 +11,8 @@ import yaml
 
 from swpd.config import Settings, replace
 from swpd.plc import parse_reply
-from swpd.service import Assembly, Service
+from swpd.assembly import Assembly
+from swpd.service import Service
 from swpd.sim import scene as scenes
 from swpd.geometry import rpy_to_matrix
 from swpd.torch import SeamFrame, angle_between_deg, roll_nearest, rotation_angle_deg, torch_rotation
