@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import CodedError
 from .geometry import Pose
 from .log import get_logger
 from .robot.base import (
@@ -61,13 +62,8 @@ STOPPED_READS = 5
 START_GRACE_S = 0.3
 
 
-class MotionError(Exception):
+class MotionError(CodedError):
     """A guided motion that could not be done; ``code`` is the PLC error code."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-        self.message = message
 
 
 # ---------------------------------------------------------------------------------------

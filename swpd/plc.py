@@ -24,6 +24,7 @@ import re
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
+from .errors import CodedError
 from .log import RateLimited, get_logger
 
 log = get_logger("swpd.plc")
@@ -93,15 +94,13 @@ ERROR_CODES: dict[str, str] = {
 }
 
 
-class PlcError(Exception):
+class PlcError(CodedError):
     """A request that gets an ``ERR`` reply; ``code`` is one of :data:`ERROR_CODES`."""
 
     def __init__(self, code: str, message: str):
         if code not in ERROR_CODES:
             raise ValueError(f"unknown PLC error code {code!r}")
-        super().__init__(message)
-        self.code = code
-        self.message = message
+        super().__init__(code, message)
 
     def reply(self) -> "Reply":
         return Reply.err(self.code, self.message)

@@ -29,6 +29,7 @@ from . import handoff, motion
 from .assembly import Assembly, StartupError, capture_pose_of
 from .camera import CameraError, StereoCamera
 from .daemon_state import DaemonLifecycle, DaemonState, JobPhase, Phase, approach, recapture
+from .errors import CodedError
 from .geometry import Pose
 from .journal import Journal
 from .log import RateLimited, bind_job, get_logger
@@ -427,9 +428,7 @@ class Service:
         exc = task.exception()
         if exc is None:
             return task.result()
-        if isinstance(exc, PlcError):
-            return Reply.err(exc.code, f"{job.command} {job.id}: {exc.message}")
-        if isinstance(exc, motion.MotionError):
+        if isinstance(exc, CodedError):   # PlcError, MotionError, the calibration's (swpd.errors)
             return Reply.err(exc.code, f"{job.command} {job.id}: {exc.message}")
         if isinstance(exc, CameraError):
             return Reply.err("CAMERA", f"{job.command} {job.id}: {exc}")

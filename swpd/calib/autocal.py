@@ -31,6 +31,7 @@ from datetime import datetime, timezone
 import numpy as np
 
 from .. import motion
+from ..errors import CodedError
 from ..geometry import Pose
 from ..log import get_logger
 from ..robot.base import ControllerError
@@ -52,13 +53,8 @@ MAX_STEREO_RMS_PX = 0.5
 MAX_HANDEYE_RESIDUAL_MM = 1.0
 
 
-class AutoCalError(Exception):
+class AutoCalError(CodedError):
     """The automatic calibration could not be made; ``code`` is a PLC error code."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-        self.message = message
 
 
 @dataclass

@@ -26,6 +26,7 @@ from datetime import datetime, timezone
 import numpy as np
 
 from .. import motion
+from ..errors import CodedError
 from ..geometry import Pose, apply, invert_transform
 from ..robot.base import ControllerError
 from ..stereo.calibration import StereoCalibration
@@ -43,13 +44,8 @@ AT_START_MM = 5.0
 AT_START_DEG = 1.0
 
 
-class CheckError(Exception):
+class CheckError(CodedError):
     """The check could not be made (no data, no board seen); ``code`` is a PLC error code."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-        self.message = message
 
 
 @dataclass(frozen=True)
