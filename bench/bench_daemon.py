@@ -38,7 +38,7 @@ async def _bench(args) -> int:
     from swpd.service import Service
     from swpd.sim.render import render_pair
 
-    settings = config.replace(config.load(args.config), plc__port=0, modbus__port=0, sim__enabled=True)
+    settings = config.replace(config.load(args.config), plc__port=0, modbus__port=0, http__port=0, sim__enabled=True)
     if args.scene:
         settings = config.replace(settings, sim__scene=args.scene)
     if args.fake_link:

@@ -217,8 +217,8 @@ async def soak(args) -> None:
         return [Delivery(x.delay_s, corrupting(d)[0].data) for x in lossy(d)] if d.direction == "out" else lossy(d)
 
     killer = Killer(proxy, rule)
-    s = replace(Settings(), plc__port=0, controller__timeout_s=0.05, controller__retries=4,
-                controller__fallback=("eserver",), controller__probe_primary_s=1.0,
+    s = replace(Settings(), plc__port=0, modbus__port=0, http__port=0, controller__timeout_s=0.05,
+                controller__retries=4, controller__fallback=("eserver",), controller__probe_primary_s=1.0,
                 controller__move_window_s=args.window, motion__fast_speed_mm_s=250.0,
                 motion__slow_speed_mm_s=80.0, motion__max_speed_mm_s=250.0)
     ctl = make_controller(s.controller, overrides={

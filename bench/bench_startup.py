@@ -33,7 +33,7 @@ t0 = time.perf_counter()
 from swpd import config
 from swpd.log import configure
 from swpd.service import run_daemon
-settings = config.replace(config.load(), plc__port=0, logging__level="error")
+settings = config.replace(config.load(), plc__port=0, modbus__port=0, http__port=0, logging__level="error")
 configure("json", "error")
 stop = asyncio.Event()
 def ready(service, assembly):

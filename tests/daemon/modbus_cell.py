@@ -16,7 +16,8 @@ T = 60.0
 
 
 def cell_settings(tmp_path, **kw) -> Settings:
-    return replace(Settings(), plc__port=0, modbus__port=0, controller__transport="fake", sim__serial=False,
+    return replace(Settings(), plc__port=0, modbus__port=0, http__port=0,
+                   controller__transport="fake", sim__serial=False,
                    motion__fast_speed_mm_s=600.0, motion__slow_speed_mm_s=100.0,
                    motion__max_speed_mm_s=1000.0, recipes__path=str(tmp_path), **kw)
 

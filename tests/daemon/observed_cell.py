@@ -59,7 +59,8 @@ class PairCamera(StereoCamera):
 
 
 def cell_settings(archive_dir, **kw) -> Settings:
-    values = dict(plc__port=0, http__port=0, archive__dir=str(archive_dir), motion__fast_speed_mm_s=800.0,
+    values = dict(plc__port=0, modbus__port=0, http__port=0,
+                  archive__dir=str(archive_dir), motion__fast_speed_mm_s=800.0,
                   motion__slow_speed_mm_s=200.0, motion__max_speed_mm_s=1000.0, motion__recapture_attempts=0)
     return replace(Settings(), **{**values, **kw})
 

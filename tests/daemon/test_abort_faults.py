@@ -51,6 +51,7 @@ class TruthPipeline:
 
 
 def service(settings, controller) -> Service:
+    settings = replace(settings, modbus__port=0, http__port=0)   # ephemeral: parallel runs do not collide
     return Service(settings, controller, StillCamera(), calib=CALIB, pipeline=TruthPipeline(),
                    notifier=Notifier({}))
 

@@ -34,7 +34,7 @@ def _entries(root: Path) -> list[Path]:
 @pytest.mark.slow
 async def test_a_guide_in_the_fake_cell_leaves_a_complete_entry(tmp_path):
     """The whole cell (fake controller, virtual rig rendering from the robot's pose)."""
-    settings = replace(Settings(), plc__port=0, http__enabled=False, controller__transport="fake",
+    settings = replace(Settings(), plc__port=0, modbus__port=0, http__enabled=False, controller__transport="fake",
                        sim__serial=False, archive__dir=str(tmp_path), motion__fast_speed_mm_s=600.0,
                        motion__slow_speed_mm_s=100.0, motion__max_speed_mm_s=1000.0)
     assembly = Assembly(settings)

@@ -24,7 +24,8 @@ def e2e_settings(**kw) -> Settings:
     # Faster than the cell's defaults so that a GUIDE takes about a second of real time;
     # the fake controller (in-process) keeps the wire out of these tests (test_daemon_process
     # runs the default HSES link).
-    return replace(Settings(), plc__port=0, modbus__port=0, controller__transport="fake", sim__serial=False,
+    return replace(Settings(), plc__port=0, modbus__port=0, http__port=0,
+                   controller__transport="fake", sim__serial=False,
                    motion__fast_speed_mm_s=600.0, motion__slow_speed_mm_s=100.0,
                    motion__max_speed_mm_s=1000.0, **kw)
 

@@ -30,6 +30,7 @@ class Daemon:
             f"calibration:\n  path: {ROOT / 'config' / 'calibration.example.yaml'}\n"
             "plc:\n  port: 0\n"
             "modbus:\n  port: 0\n"
+            "http:\n  port: 0\n"
             "logging:\n  format: json\n  level: info\n"
             # slow enough that a SIGTERM surely lands during the fast move
             "motion:\n  fast_speed_mm_s: 40.0\n  slow_speed_mm_s: 10.0\n" + extra

@@ -34,7 +34,7 @@ EWP = np.array([860.0, -30.0, 320.0])
 def fast_settings(**kw) -> Settings:
     s = Settings()
     return replace(
-        s, plc__port=0, modbus__port=0, motion__fast_speed_mm_s=800.0, motion__slow_speed_mm_s=200.0,
+        s, plc__port=0, modbus__port=0, http__port=0, motion__fast_speed_mm_s=800.0, motion__slow_speed_mm_s=200.0,
         motion__max_speed_mm_s=1000.0, **kw,
     )
 

@@ -37,7 +37,8 @@ async def ask(conn, line: str):
 
 @pytest.mark.slow
 async def test_guide_ends_in_the_seam_frame_on_a_tilted_part(tmp_path):
-    settings = replace(Settings(), plc__port=0, modbus__port=0, controller__transport="fake", sim__serial=False,
+    settings = replace(Settings(), plc__port=0, modbus__port=0, http__port=0,
+                       controller__transport="fake", sim__serial=False,
                        sim__scene=tilted_scene_file(tmp_path, 20.0),
                        motion__fast_speed_mm_s=600.0, motion__slow_speed_mm_s=100.0, motion__max_speed_mm_s=1000.0,
                        seam__orient_torch=True, seam__max_reorient_deg=90.0,
@@ -72,7 +73,8 @@ async def test_guide_ends_in_the_seam_frame_on_a_tilted_part(tmp_path):
 
 @pytest.mark.slow
 async def test_seam_command_and_points():
-    settings = replace(Settings(), plc__port=0, modbus__port=0, controller__transport="fake", sim__serial=False,
+    settings = replace(Settings(), plc__port=0, modbus__port=0, http__port=0,
+                       controller__transport="fake", sim__serial=False,
                        seam__spacing_mm=10.0)
     assembly = Assembly(settings)
     await assembly.build()

@@ -23,8 +23,9 @@ ROUGH = knocked(TRUTH, ROUGH_KNOCK)
 
 def fast_settings(**kw) -> Settings:
     """Fast moves (the tests' wall time), the calibration itself as configured."""
-    return replace(Settings(), plc__port=0, motion__fast_speed_mm_s=800.0, motion__slow_speed_mm_s=200.0,
-                   motion__max_speed_mm_s=1000.0, calibration__auto=replace_auto(speed_mm_s=1000.0), **kw)
+    return replace(Settings(), plc__port=0, modbus__port=0, http__port=0, motion__fast_speed_mm_s=800.0,
+                   motion__slow_speed_mm_s=200.0, motion__max_speed_mm_s=1000.0,
+                   calibration__auto=replace_auto(speed_mm_s=1000.0), **kw)
 
 
 def replace_auto(**kw):
