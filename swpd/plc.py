@@ -3,7 +3,7 @@
 Two layers, as for the robot protocols:
 
 * a sans-I/O codec — :class:`LineDecoder` turns received bytes into :class:`LineReceived`
-  / :class:`LineTooLong` events, :func:`parse_request` turns a line into a
+  / :class:`LineTooLong` events (``receive_data``, the dialect of swpd.codec), :func:`parse_request` turns a line into a
   :class:`Request` (or raises :class:`PlcError`), :class:`Reply` formats ``OK ...`` /
   ``ERR <CODE> <message>`` lines and :func:`parse_reply` reads them back (for
   ``swpd trigger`` and the tests);
@@ -24,6 +24,7 @@ import re
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
+from .codec import Event
 from .errors import CodedError
 from .log import RateLimited, get_logger
 
@@ -111,12 +112,12 @@ class PlcError(CodedError):
 
 
 @dataclass(frozen=True)
-class LineReceived:
+class LineReceived(Event):
     text: str  # without the line end; may still contain bad characters (checked by parse_request)
 
 
 @dataclass(frozen=True)
-class LineTooLong:
+class LineTooLong(Event):
     length: int  # bytes seen before giving up on the line (at least max_line)
 
 
@@ -135,7 +136,8 @@ class LineDecoder:
         self._buf = bytearray()
         self._discarding = 0  # bytes of an overlong line thrown away so far (0 = not discarding)
 
-    def feed(self, data: bytes) -> list[LineReceived | LineTooLong]:
+    def receive_data(self, data: bytes) -> list[LineReceived | LineTooLong]:
+        """The lines the bytes complete, in order (swpd.codec's dialect)."""
         events: list[LineReceived | LineTooLong] = []
         pos = 0
         n = len(data)
@@ -163,6 +165,8 @@ class LineDecoder:
                 break
             pos = nl + 1
         return events
+
+    feed = receive_data   # the name it had before the codecs shared one dialect
 
     @property
     def pending(self) -> int:
@@ -450,7 +454,7 @@ class PlcServer:
                 return
             if not data:
                 return
-            for event in decoder.feed(data):
+            for event in decoder.receive_data(data):
                 if isinstance(event, LineTooLong):
                     self._bad_line_log.note(peer=str(conn.peer), code="TOOLONG", length=event.length)
                     self._write(conn, Reply.err("TOOLONG", f"line longer than {self.settings.max_line} bytes"))

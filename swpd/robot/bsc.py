@@ -1,10 +1,11 @@
 """RS-232C data transmission (the BSC-like link of the Yaskawa controllers): sans-I/O.
 
 ``Link`` is one end of the half-duplex link, host or controller alike: bytes in
-(:meth:`Link.receive`), timer expiries in (:meth:`Link.timeout`), and a list of actions and
-events out — ``Send`` (write these bytes), ``StartTimer`` / ``StopTimer`` (arm or cancel the
-one timer; when it expires call ``timeout()``), ``MessageReceived``, ``MessageSent``,
-``LinkFailed``. No I/O and no clock, so every state is reachable from a test.
+(:meth:`Link.receive_data`, the dialect of swpd.codec), timer expiries in
+(:meth:`Link.timeout`), and a list of actions and events out, each a swpd.codec ``Event`` —
+``Send`` (write these bytes), ``StartTimer`` / ``StopTimer`` (arm or cancel the one timer;
+when it expires call ``timeout()``), ``MessageReceived``, ``MessageSent``, ``LinkFailed``.
+No I/O and no clock, so every state is reachable from a test.
 
 The layout and the rules (protocols/bsc.md; sources: DX100 "Data Transmission Function"
 157449-1CD 2.4, NX100 data transmission manual 2.5 and 5.4, protocols/README.md):
@@ -47,6 +48,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from ..codec import Event
+
 SOH, STX, ETX, EOT, ENQ, NAK, ETB, DLE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x15, 0x17, 0x10
 CR = 0x0D
 ACK0 = bytes([DLE, 0x30])
@@ -83,34 +86,34 @@ class BscTimers:
 
 # ------------------------------------------------------------------ actions and events
 @dataclass(frozen=True)
-class Send:
+class Send(Event):
     data: bytes
 
 
 @dataclass(frozen=True)
-class StartTimer:
+class StartTimer(Event):
     seconds: float
     name: str  # "A" or "B"
 
 
 @dataclass(frozen=True)
-class StopTimer:
+class StopTimer(Event):
     pass
 
 
 @dataclass(frozen=True)
-class MessageReceived:
+class MessageReceived(Event):
     header: str
     text: str
 
 
 @dataclass(frozen=True)
-class MessageSent:
+class MessageSent(Event):
     pass
 
 
 @dataclass(frozen=True)
-class LinkFailed:
+class LinkFailed(Event):
     """The transfer failed; ``code``/``subcode`` are the controller's alarm numbers (NX100
     manual 5.4: 4112 sending error, 4113 receiving error, 4115 transmission system block)."""
 
@@ -243,11 +246,14 @@ class Link:
         self.state = "send_enq"
         return [Send(bytes([ENQ])), self._timer_a()]
 
-    def receive(self, data: bytes) -> list:
-        out: list = []
+    def receive_data(self, data: bytes) -> list[Event]:
+        """The actions and events for the bytes just read, in order (swpd.codec's dialect)."""
+        out: list[Event] = []
         for b in data:
             out += self._byte(b)
         return out
+
+    receive = receive_data   # the name it had before the codecs shared one dialect
 
     def timeout(self) -> list:
         """The armed timer expired."""

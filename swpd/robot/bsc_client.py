@@ -169,7 +169,7 @@ class SerialController(hc.HostControlCommands):
                 self._close_sync()
                 raise _Failed(f"read failed ({exc})", delivered_maybe) from None
             if data:
-                actions = link.receive(data)
+                actions = link.receive_data(data)
                 if link.state != "idle":
                     reply_deadline = None  # the answer has begun: the link timers rule now
                 continue

@@ -1,7 +1,8 @@
 """Ethernet Server function (TCP, ASCII): sans-I/O codec for both ends of the connection.
 
-No sockets here: bytes in, events out (the shape of h11). ``ClientProtocol`` is what swpd's
-``EserverController`` drives; ``ServerProtocol`` is what the fake controller drives. The wire
+No sockets here: bytes in, events out (``receive_data``, the dialect of swpd.codec, after
+h11). ``ClientProtocol`` is what swpd's ``EserverController`` drives; ``ServerProtocol`` is
+what the fake controller drives. The wire
 format (protocols/eserver.md, from the NX100 "Ethernet Server Function" manual HW0483202,
 the DX200 "Advanced Ethernet Function" manual 165984-1CD 3.1, and protocols/README.md):
 
@@ -28,6 +29,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from ..codec import Event
 from .hostctrl import COMMANDS, DATA_COMMANDS, is_code
 
 CR = b"\r"
@@ -56,24 +58,24 @@ class EserverProtocolError(Exception):
 
 # ======================================================================== events
 @dataclass(frozen=True)
-class Connected:
+class Connected(Event):
     banner: str
 
 
 @dataclass(frozen=True)
-class Refused:
+class Refused(Event):
     """An ``NG: ...`` line: the controller refused and will close the connection."""
 
     text: str
 
 
 @dataclass(frozen=True)
-class CommandAccepted:
+class CommandAccepted(Event):
     command: str
 
 
 @dataclass(frozen=True)
-class Answer:
+class Answer(Event):
     command: str
     text: str
 
@@ -97,24 +99,24 @@ def parse_error_answer(command: str, line: str) -> ErrorAnswer | None:
 
 
 @dataclass(frozen=True)
-class ConnectRequest:
+class ConnectRequest(Event):
     keep_alive: int | None
 
 
 @dataclass(frozen=True)
-class CommandRequest:
+class CommandRequest(Event):
     command: str
     size: int
 
 
 @dataclass(frozen=True)
-class CommandData:
+class CommandData(Event):
     command: str
     text: str
 
 
 @dataclass(frozen=True)
-class Malformed:
+class Malformed(Event):
     reason: str
 
 
@@ -162,7 +164,7 @@ def answer_bytes(text: str) -> bytes:
 class ClientProtocol:
     """The host's side: feed it what the socket read, it says what arrived.
 
-    Usage: ``send = p.connect(keep_alive)``; ``p.receive(data)`` -> events; after
+    Usage: ``send = p.connect(keep_alive)``; ``p.receive_data(data)`` -> events; after
     ``Connected``: ``head, body = p.command(cmd, data)``, write ``head``; on
     ``CommandAccepted`` write ``body`` (when not empty); then ``Answer`` arrives.
     Bytes that follow a line in the same read are kept (an answer that arrives together
@@ -204,10 +206,10 @@ class ClientProtocol:
         except UnicodeDecodeError:
             raise EserverProtocolError(f"non-ASCII line from the controller: {raw[:40]!r}") from None
 
-    def receive(self, data: bytes) -> list:
+    def receive_data(self, data: bytes) -> list[Event]:
         """Events for the bytes just read; raises EserverProtocolError on a framing error."""
         self._buf += data
-        events: list = []
+        events: list[Event] = []
         while True:
             if self.state in ("await_banner", "await_ok"):
                 line = self._take_line(CRLF)
@@ -251,6 +253,8 @@ class ClientProtocol:
                 raise EserverProtocolError(f"unexpected bytes from the controller: {bytes(self._buf[:40])!r}")
             return events
 
+    receive = receive_data   # the name it had before the codecs shared one dialect (swpd.codec)
+
 
 # ======================================================================== server
 class ServerProtocol:
@@ -277,9 +281,10 @@ class ServerProtocol:
         except UnicodeDecodeError:
             return Malformed("non-ASCII request line")
 
-    def receive(self, data: bytes) -> list:
+    def receive_data(self, data: bytes) -> list[Event]:
+        """Events for the request bytes just read (a Malformed one closes the session)."""
         self._buf += data
-        events: list = []
+        events: list[Event] = []
         while self.state != "closed":
             if self.state == "await_data":
                 cmd, size = self._pending
@@ -341,6 +346,8 @@ class ServerProtocol:
                 self._pending = (cmd, size)
                 self.state = "await_data"
         return events
+
+    receive = receive_data   # the name it had before the codecs shared one dialect (swpd.codec)
 
     def close(self) -> None:
         self.state = "closed"

@@ -103,7 +103,7 @@ class EserverController(hc.HostControlCommands):
             if not chunk:
                 raise _Lost(f"{self.host}:{self.port} closed the connection", data_sent)
             try:
-                events = self._proto.receive(chunk)
+                events = self._proto.receive_data(chunk)
             except es.EserverProtocolError as exc:
                 raise _Lost(f"malformed reply from {self.host}:{self.port}: {exc}", data_sent) from None
             for ev in events:

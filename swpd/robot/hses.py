@@ -2,7 +2,9 @@
 
 Layouts are written down with their sources in ``protocols/hses.md``; the golden vectors in
 ``protocols/vectors/hses.yaml`` pin them. Nothing here opens a socket: the asyncio client
-(``hses_client.py``) and the fake controller (``swpd/sim/hses_server.py``) sit on top.
+(``hses_client.py``, through :class:`ClientExchange`) and the fake controller
+(``swpd/sim/hses_server.py``, through :class:`RequestDecoder`) sit on top; both take a
+datagram with ``receive_data`` and act on the events, the dialect of swpd.codec.
 
 Every frame is a 32-byte header (little-endian) and up to 479 data bytes:
 
@@ -32,6 +34,7 @@ import math
 import struct
 from dataclasses import dataclass
 
+from ..codec import Event
 from ..geometry import Pose
 from ..log import RateLimited, get_logger
 from .base import Alarm, ControllerError, ControllerRefused, RobotStatus
@@ -685,17 +688,77 @@ def check_reply(req: Request, rep: Reply) -> Reply:
 
 
 # ---------------------------------------------------------------------------------------
-# Client-side exchange state (one request in flight), no I/O
+# Datagrams in, events out (swpd.codec's dialect): the client's and the server's side
+
+
+@dataclass(frozen=True)
+class ReplyReceived(Event):
+    """The reply to the request in flight."""
+
+    reply: Reply
+
+
+@dataclass(frozen=True)
+class DatagramDropped(Event):
+    """A datagram that answers nothing in flight (another id or service: late, a second
+    copy, a reply to a request given up on) or that is malformed."""
+
+    reason: str
+
+
+_NOT_IN_FLIGHT = DatagramDropped("not the reply to the request in flight")
+
+
+@dataclass(frozen=True)
+class RequestReceived(Event):
+    """A well-formed request (the server's side)."""
+
+    request: Request
+
+
+@dataclass(frozen=True)
+class BadRequest(Event):
+    """A request whose layout is wrong; the server answers it with ``added_status``."""
+
+    service: int
+    request_id: int
+    added_status: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class NotARequest(Event):
+    """A datagram that is no HSES request at all (too short, not 'YERC', a reply, a service
+    byte with no reply service): a controller does not answer it."""
+
+    reason: str
+
+
+class RequestDecoder:
+    """The server's side: one datagram in, one event out (no state between datagrams)."""
+
+    def receive_data(self, frame: bytes) -> list[Event]:
+        if len(frame) < HEADER_SIZE or frame[:4] != MAGIC or frame[10] != ACK_REQUEST:
+            return [NotARequest("not an HSES request header")]
+        if frame[29] >= 0x80:
+            return [NotARequest(f"service 0x{frame[29]:02X} has no reply service byte")]
+        try:
+            req = decode_request(frame)
+        except HsesFormatError as exc:
+            return [BadRequest(frame[29], frame[11], exc.added_status, str(exc))]
+        return [RequestReceived(req)]
 
 
 @dataclass
 class ClientExchange:
-    """Request-id bookkeeping for one request in flight.
+    """Request-id bookkeeping for one request in flight (the client's side).
 
     ``start(req)`` assigns the next id (1..255; 0 is left to clients that never count) and
-    returns the frame; ``accept(frame)`` returns the Reply that answers the request in flight,
-    or None for anything else (malformed, another id, a second copy of an answered reply,
-    a reply to a request given up on). Late and duplicate replies are thereby dropped.
+    returns the frame; ``receive_data(frame)`` gives :class:`ReplyReceived` for the reply that
+    answers the request in flight and :class:`DatagramDropped` for anything else (malformed,
+    another id, a second copy of an answered reply, a reply to a request given up on). Late
+    and duplicate replies are thereby dropped. ``accept(frame)`` is the same as the Reply or
+    None (the fast path's form).
     """
 
     next_id: int = 1
@@ -710,20 +773,25 @@ class ClientExchange:
         self.pending_id = rid
         return encode_request(req, rid)
 
-    def accept(self, frame: bytes) -> Reply | None:
+    def receive_data(self, frame: bytes) -> list[Event]:
         req = self.pending
         # cheap rejections first: wrong id or service byte (late replies, second copies)
         if (req is None or len(frame) < HEADER_SIZE or frame[11] != self.pending_id
                 or frame[24] != req.service + 0x80):
             self.dropped += 1
-            return None
+            return [_NOT_IN_FLIGHT]
         try:
             rep = decode_reply(frame)
-        except HsesFormatError:
+        except HsesFormatError as exc:
             self.dropped += 1
-            return None
+            return [DatagramDropped(f"malformed reply: {exc}")]
         self.pending = None
-        return rep
+        return [ReplyReceived(rep)]
+
+    def accept(self, frame: bytes) -> Reply | None:
+        """The reply to the request in flight, or None (receive_data's event as one value)."""
+        event = self.receive_data(frame)[0]
+        return event.reply if isinstance(event, ReplyReceived) else None
 
     def abandon(self) -> None:
         self.pending = None

@@ -144,14 +144,14 @@ class HsesController(Controller):
             self._waiter.set_exception(LinkDown("HSES link closed"))
 
     def _on_datagram(self, data: bytes) -> None:
-        rep = self._exchange.accept(data)
-        if rep is None:
-            self.stats["dropped"] += 1
-            self._check_late_move_reply(data)
-            return
-        w = self._waiter
-        if w is not None and not w.done():
-            w.set_result(rep)
+        for event in self._exchange.receive_data(data):
+            if isinstance(event, h.ReplyReceived):
+                w = self._waiter
+                if w is not None and not w.done():
+                    w.set_result(event.reply)
+            else:
+                self.stats["dropped"] += 1
+                self._check_late_move_reply(data)
 
     def watch_late_moves(self, callback) -> None:
         self._late_move_callbacks.append(callback)

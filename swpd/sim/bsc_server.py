@@ -130,7 +130,7 @@ class SerialServer:
             return
         if self.faults is not None and hasattr(self.faults, "from_host"):
             data = self.faults.from_host(data)
-        self._run(self.link.receive(data))
+        self._run(self.link.receive_data(data))
 
     def _write(self, data: bytes) -> None:
         if self.faults is not None and hasattr(self.faults, "to_host"):

@@ -100,7 +100,7 @@ class EserverServer:
             data = await asyncio.wait_for(reader.read(4096), self.idle_timeout_s)
             if not data:
                 return
-            for ev in proto.receive(data):
+            for ev in proto.receive_data(data):
                 if isinstance(ev, es.Malformed):
                     writer.write(es.ng_line(ev.reason))
                     await writer.drain()

@@ -60,19 +60,19 @@ class HsesResponder:
         self.model = model
         self.handled = 0
         self.malformed = 0
+        self.decoder = h.RequestDecoder()
 
     def handle(self, frame: bytes) -> bytes | None:
-        if (len(frame) < h.HEADER_SIZE or frame[:4] != h.MAGIC or frame[10] != h.ACK_REQUEST
-                or frame[29] >= 0x80):  # a service >= 0x80 has no reply service byte
+        [event] = self.decoder.receive_data(frame)   # one datagram, one event
+        if isinstance(event, h.NotARequest):
             self.malformed += 1
             return None
-        rid, service = frame[11], frame[29]
-        try:
-            req = h.decode_request(frame)
-        except h.HsesFormatError as exc:
+        if isinstance(event, h.BadRequest):
             self.malformed += 1
-            return h.encode_reply(h.Reply(service, h.STATUS_SEE_ADDED, exc.added_status,
-                                          request_id=rid))
+            return h.encode_reply(h.Reply(event.service, h.STATUS_SEE_ADDED, event.added_status,
+                                          request_id=event.request_id))
+        req = event.request
+        rid = req.request_id
         self.handled += 1
         try:
             if req.division != h.DIVISION_ROBOT:
