@@ -774,24 +774,28 @@ class ClientExchange:
         return encode_request(req, rid)
 
     def receive_data(self, frame: bytes) -> list[Event]:
+        got = self._match(frame)
+        return [got] if type(got) is DatagramDropped else [ReplyReceived(got)]
+
+    def accept(self, frame: bytes) -> Reply | None:
+        """The reply to the request in flight, or None (the fast path: no event built)."""
+        got = self._match(frame)
+        return None if type(got) is DatagramDropped else got
+
+    def _match(self, frame: bytes) -> Reply | DatagramDropped:
         req = self.pending
         # cheap rejections first: wrong id or service byte (late replies, second copies)
         if (req is None or len(frame) < HEADER_SIZE or frame[11] != self.pending_id
                 or frame[24] != req.service + 0x80):
             self.dropped += 1
-            return [_NOT_IN_FLIGHT]
+            return _NOT_IN_FLIGHT
         try:
             rep = decode_reply(frame)
         except HsesFormatError as exc:
             self.dropped += 1
-            return [DatagramDropped(f"malformed reply: {exc}")]
+            return DatagramDropped(f"malformed reply: {exc}")
         self.pending = None
-        return [ReplyReceived(rep)]
-
-    def accept(self, frame: bytes) -> Reply | None:
-        """The reply to the request in flight, or None (receive_data's event as one value)."""
-        event = self.receive_data(frame)[0]
-        return event.reply if isinstance(event, ReplyReceived) else None
+        return rep
 
     def abandon(self) -> None:
         self.pending = None
