@@ -166,3 +166,11 @@ def test_architecture_md_names_every_phase():
     wanted = {str(JobPhase(p)) for p in Phase if p not in (Phase.RECAPTURE, Phase.APPROACH)}
     wanted |= {"re-capture N"} | {str(approach(leg)) for leg in ApproachLeg}
     assert wanted <= named, wanted - named
+
+
+def test_the_service_state_is_read_only_and_its_phases_refuse_free_text():
+    from swpd.service import Service
+
+    assert isinstance(Service.state, property) and Service.state.fset is None   # only lifecycle.to
+    with pytest.raises(TypeError, match="not str"):
+        Service._set_phase(object(), "capture")
