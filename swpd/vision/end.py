@@ -18,6 +18,7 @@ from ..config import VisionSettings
 from . import confidence as _conf
 from . import corners as _corners
 from . import edges as _edges
+from . import faint_edge as _faint
 from . import fit as _fit
 from .occlusion import _boundary_ends_at_plate
 from .frames import _local, _pixels_box
@@ -352,8 +353,14 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         # the sub-pixel top-edge fits found the boundary on both sides: a coarse search that saw it
         # on one side only (bench: every S-curve right view, errors <= 0.3 px) costs little
         end.factors["boundary"] = (1.0 if len(boundary) == 2 else BOUNDARY_COARSE_ONE_SIDE) if sides == 2 else 0.7
+        if geo.get("faint_side") is not None:
+            end.factors["faint_edge"] = _faint.FAINT_EDGE_ONE_VIEW
+            end.reason = ("one plate's top edge is too faint to measure a step against (the other's line is used "
+                          "for both): a stereo pair's other view must show the plates' edges meeting at the seam")
         occ_side = {sd: _boundary_ends_at_plate(grey_f, corners_plain[0 if sd < 0 else 1], bdirs[sd], u) for sd in (-1, 1)}
         occ = min(occ_side.values())
+        if geo.get("faint_side") is not None:  # a faint edge's walk measures the plate's texture
+            occ = occ_side[-geo["faint_side"]]
         joint = getattr(settings, "joint", "auto")
         stepped = joint in ("lap", "tee")
         lower = 0
@@ -527,6 +534,11 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     for side in (-1, 1):
         if side not in res:
             res[side] = res[-side]
+    # a faint side's line is pulled off by the plate's texture: the clear side's is used for both
+    # (auto mode only: a declared butt accepts a stagger, a lap or tee needs both lines)
+    faint = None if light or getattr(settings, "joint", "auto") != "auto" else _faint.faint_side(res, STEP_JOG_PX)
+    if faint is not None:
+        res[faint] = res[-faint]
     corners_loc = {}
     for side in (-1, 1):
         c0, c1, _ = res[side]
@@ -577,7 +589,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg[ms], tu[ms], vals[ms], prof)
     # what a stepped joint's SWP is computed from (see _stepped_swp)
     geo = dict(prof=prof, res=res, o=o, u=u, nrm=nrm, q_band=float(q[0]), q_side=q_side, two_sides=two_sides,
-               sg=sg[ms], tu=tu[ms], vals=vals[ms], noise=noise, conts={-1: conts[0], 1: conts[1]})
+               sg=sg[ms], tu=tu[ms], vals=vals[ms], noise=noise, conts={-1: conts[0], 1: conts[1]}, faint_side=faint)
     if not light and getattr(settings, "joint", "auto") == "lap":
         # A lap's SWP is where the lower plate's top edge line alone meets the crevice: that
         # line comes from a longer stretch of the edge (LAP_TOP_EDGE_ACROSS_PX), everything

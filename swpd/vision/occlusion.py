@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import edge_track as _edge_track
 from . import fit as _fit
 
 #: How far (px) along the boundary from the SWP the occlusion test looks for the plate's corner
@@ -25,6 +26,22 @@ LOCAL_OCCLUSION_TEST = True
 #: "corner" in mid-plate and the plate beyond it for an occluder); the first version took the
 #: first sample off the plate.
 CORNER_RUN_SAMPLES = 10
+#: Walk along the boundary line moved onto the plate's edge where it is seen (:mod:`.edge_track`),
+#: not along the straight line fitted at the seam end, whose slope error moves it off the edge
+TRACK_EDGE = True
+#: A dark line that passes under an object (a fixture slot under a plate) ends at the object's
+#: edge as a seam ends at the plate's: there the region *beyond* that edge is the one that ends
+#: along it (the object's corner; past it the samples beyond take the level beside the line),
+#: where past a plate's corner the samples beside the line take the table's level beyond. A
+#: synthetic slotted table (a slot from the image border under a dark plate) was located at the
+#: slot's end at confidence 0.91 without this test.
+COVERED_LINE_TEST = True
+COVERED_LINE_FACTOR = 0.05
+#: ... the samples beyond "at the level beside the line": within this share of the contrast (a
+#: blotchy table's bright patches cross the midpoint beyond a plate's edge for 20 px and more)
+COVERED_LEVEL_SHARE = 0.2
+#: ... reached within this many samples (2 px each) from the beyond's level
+COVERED_STEP_SAMPLES = 4
 
 
 def _plate_corner_index(vin: np.ndarray, plate: float, mid: float) -> int | None:
@@ -35,6 +52,24 @@ def _plate_corner_index(vin: np.ndarray, plate: float, mid: float) -> int | None
     runs = np.convolve(off, np.ones(CORNER_RUN_SAMPLES, np.int64), mode="valid")
     starts = np.flatnonzero(runs == CORNER_RUN_SAMPLES)
     return int(starts[0]) if len(starts) else None
+
+def _covered_index(vin: np.ndarray, vout: np.ndarray, plate: float, beyond: float) -> int | None:
+    """The first walk sample of a run of CORNER_RUN_SAMPLES where the samples beyond the boundary
+    are at the level beside the line (within COVERED_LEVEL_SHARE of the contrast) and those
+    beside it still are too: the region beyond has ended, the one beside the line goes on."""
+    tol = COVERED_LEVEL_SHARE * abs(plate - beyond)
+    both = ((np.abs(vout - plate) < tol) & (np.abs(vin - plate) < tol)).astype(np.int64)
+    if len(both) < CORNER_RUN_SAMPLES:
+        return None
+    runs = np.convolve(both, np.ones(CORNER_RUN_SAMPLES, np.int64), mode="valid")
+    # an object's corner is crossed abruptly: a few samples before the run, the samples beyond
+    # are still at the beyond's level (a table's shading drifts there over 100 px and more)
+    for start in np.flatnonzero(runs == CORNER_RUN_SAMPLES):
+        before = vout[max(start - COVERED_STEP_SAMPLES, 0) : max(start - 1, 0)]
+        if len(before) and float(np.median(np.abs(before - beyond))) < tol:
+            return int(start)
+    return None
+
 
 def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.ndarray, u_out: np.ndarray) -> float:
     """1.0 when the boundary found at a seam end is a plate edge, low when it is an occluder's.
@@ -67,7 +102,20 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     contrast = abs(plate - beyond)
     if contrast < 10:
         return 1.0
+    if TRACK_EDGE:
+        tracked = _edge_track.track_edge(grey_f, line[:n_ok], u_out, plate, beyond)
+        if tracked.seen:
+            line = tracked.points
+            inside, outside = line - 4.0 * u_out, line + 10.0 * u_out
+            n_ok = _edge_track.inside_count(grey_f.shape, inside, outside)
+            vin, vout = (_edge_track.smoothed_levels(grey_f, pts[:n_ok]) for pts in (inside, outside))
     corner = _plate_corner_index(vin, plate, 0.5 * (plate + beyond))
+    if COVERED_LINE_TEST:
+        # the samples beyond the boundary take the level beside the line before (or without) the
+        # samples beside it leaving it: the region beyond ends, the one beside the line goes on
+        covered = _covered_index(vin, vout, plate, beyond)
+        if covered is not None and (corner is None or covered < corner):
+            return COVERED_LINE_FACTOR
     if corner is None:
         return 1.0  # the plate goes on to the image border: no evidence either way
     j = corner + 4  # past the plate's corner (+8 px)

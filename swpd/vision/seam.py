@@ -142,8 +142,11 @@ SECOND_PASS_DEPTH_MAD = 4.0
 SECOND_PASS_SE_PX = 7
 
 
-def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_mad: float) -> tuple[_Seam | None, str]:
-    """One pass of :func:`_find_seam` on the image reduced by ``scale`` (2: pyrDown, 1: as is)."""
+def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_mad: float,
+                  rank: int = 0) -> tuple[_Seam | None, str]:
+    """One pass of :func:`_find_seam` on the image reduced by ``scale`` (2: pyrDown, 1: as is).
+
+    ``rank``: the candidate line of that rank (0: the best) is the seam (:mod:`.seam_retry`)."""
     # The ridge map runs at half resolution (pyrDown) in the first pass: the seam only has to be
     # found and followed to ~1 px here; the fine step works on the full image.
     half = cv2.pyrDown(grey) if scale == 2 else grey
@@ -237,7 +240,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
         if inside is not None:
             share = np.bincount(lab, weights=inside, minlength=n) / a
             score *= np.clip((share - 0.5) / 0.4, 0, 1)
-    top = np.argsort(-score)[:5]
+    top = np.argsort(-score)[: 5 if not rank else RETRY_POOL]
     top = top[score[top] > 0]
     if len(top) == 0:
         return None, "no seam: no long thin dark line in the image"
@@ -254,6 +257,9 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
             side_levels.append(float(_fit.fast_median(half[qy, qx])))
         score[lb] *= (min(side_levels) / 255.0) ** 2
     best = int(top[np.argmax(score[top])])
+    if rank:
+        ranked = top[np.argsort(-score[top], kind="stable")]
+        best = int(ranked[rank]) if rank < len(ranked) else 0
     if score[best] <= 0:
         return None, "no seam: no long thin dark line in the image"
     sel = lab == best
@@ -316,6 +322,9 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     return _Seam(curve, pts, wts, float(np.clip(hw, 0.5, max_w)), False, depth, s_lo, s_hi, None), ""
 
 
+#: The candidate lines weighed when a line of ``rank`` > 0 is asked for (:mod:`.seam_retry`;
+#: the best is chosen among five)
+RETRY_POOL = 8
 #: A dark line's end this close (px) to the image border runs out of the frame there.
 FRAME_END_MARGIN_PX = 6.0
 

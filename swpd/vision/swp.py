@@ -131,6 +131,8 @@ from ..config import VisionSettings
 from . import boundary as _boundary
 from . import confidence as _conf
 from . import edges as _edges
+from . import faint_edge as _faint_edge
+from . import seam_retry as _seam_retry
 from . import fit as _fit
 from . import seam_end as _seam_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
@@ -347,6 +349,12 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         an = _analyse_seam(an, seam, settings, reference_px, t0)
         if an.detection.ok:
             return an
+        if _seam_retry.worth_retrying(an.detection, NO_BOUNDARY) and getattr(settings, "joint", "auto") != "tee":
+            alt = _seam_retry.next_confident_seam(
+                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD, rank),
+                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings, reference_px, t0))
+            if alt is not None:
+                return alt
     if getattr(settings, "joint", "auto") != "tee":
         # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
         # misses that the later tests accept: it is a tee's)
@@ -665,6 +673,8 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
             other.ok = False
             other.confidence = min(other.confidence, this.confidence)
             other.reason = f"the {name} image shows a stepped seam band ({this.reason})"
+    for this, other in ((dl, dr), (dr, dl)):
+        _faint_edge.confirm_by_other_view(this, other, settings.min_confidence)
     if dl.closed or dr.closed:
         if not (dl.closed and dl.swp_px is not None):
             dr.ok = False
