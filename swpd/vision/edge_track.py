@@ -13,6 +13,7 @@ corner, where an occluder's silhouette would have to be on the line).
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -30,6 +31,10 @@ TRACK_SMOOTH_SAMPLES = 7
 #: The line is corrected only when the edge was seen over at least this many samples (2 px
 #: each); past the last one the offset is extrapolated along the line fitted to the seen ones
 TRACK_SLOPE_SAMPLES = 40
+#: The largest direction error of the fitted line that is corrected: 3 deg (per 2 px sample);
+#: the outside pairs' clean plates drifted 1.4-2.4 deg. A steeper edge is another edge (a streak
+#: of the table, a neighbouring object), not the line's
+TRACK_MAX_SLOPE_PER_SAMPLE = 2.0 * math.tan(math.radians(3.0))
 #: Passes of the tracking (each centres its profiles on the line the previous one fitted)
 TRACK_PASSES = 3
 
@@ -73,6 +78,8 @@ def track_edge(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, plate: f
         idx = np.arange(len(line), dtype=np.float64)
         good = seen[:n_seen]
         slope, intercept = np.polyfit(idx[:n_seen][good], offset[:n_seen][good], 1)
+        if abs(slope) > TRACK_MAX_SLOPE_PER_SAMPLE:
+            return TrackedLine(line, 0)  # not the line's drift: another edge (table streaks) followed
         full = np.concatenate([_running_median(offset[:n_seen], good), intercept + slope * idx[n_seen:]])
         best = TrackedLine(centre + full[:, None] * u_out[None, :], n_seen)
         # the next pass's profiles are centred on the fitted line (not on single samples' noise)

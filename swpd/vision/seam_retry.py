@@ -18,6 +18,10 @@ import numpy as np
 
 #: How many lines after the best are tried (of seam.RETRY_POOL weighed)
 RETRY_RANKS = 7
+#: The retried lines' depth threshold (MADs of the ridge map, seam.FIRST_PASS_DEPTH_MAD: 6): a
+#: blotchy table raises the map's spread, and a seam on a quieter plate fell below 6 MADs
+#: (outside case_017: ridge ~70 against a threshold of 74)
+RETRY_DEPTH_MAD = 4.0
 #: A retried line's ends must lie this far (px) inside the image
 IN_VIEW_MARGIN_PX = 12.0
 

@@ -351,7 +351,7 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
             return an
         if _seam_retry.worth_retrying(an.detection, NO_BOUNDARY) and getattr(settings, "joint", "auto") != "tee":
             alt = _seam_retry.next_confident_seam(
-                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD, rank),
+                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
                 lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings, reference_px, t0))
             if alt is not None:
                 return alt

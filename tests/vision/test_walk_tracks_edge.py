@@ -46,7 +46,7 @@ def _bent_edge_joint(bend_deg: float, occluder: bool = False, seed: int = 0):
 
 def test_a_plate_edge_off_the_fitted_line_by_degrees_is_not_an_occluder():
     # (the old straight walk: occlusion 0.05, refused)
-    img, swp = _bent_edge_joint(2.5)
+    img, swp = _bent_edge_joint(1.5)
     det = vswp.detect_swp(img, VisionSettings())
     assert det.ok, det.reason
     assert det.factors["occlusion"] > 0.9
@@ -54,21 +54,30 @@ def test_a_plate_edge_off_the_fitted_line_by_degrees_is_not_an_occluder():
 
 
 def test_tracked_walk_moves_the_line_onto_the_edge_and_extrapolates_past_the_corner():
-    img, swp = _bent_edge_joint(2.5)
+    img, swp = _bent_edge_joint(1.5)
     dist = np.arange(4.0, 320.0, 2.0)
     corner = swp + np.array([0.0, 1.2])
     line = corner[None, :] + dist[:, None] * np.array([0.0, 1.0])[None, :]
     u_out = np.array([1.0, 0.0])
     tracked = edge_track.track_edge(img.astype(np.float64), line, u_out, 160.0, 70.0)
     assert tracked.seen >= 80  # the edge is followed down to near the plate's corner (y ~ 410)
-    # the edge's true x at each followed sample: straight, then bent by 2.5 deg
+    # the edge's true x at each followed sample: straight, then bent by 1.5 deg
     y = tracked.points[: tracked.seen, 1]
-    x_true = swp[0] - np.clip(y - (swp[1] + 30.0), 0, None) * np.tan(np.radians(2.5))
+    x_true = swp[0] - np.clip(y - (swp[1] + 30.0), 0, None) * np.tan(np.radians(1.5))
     assert np.max(np.abs(tracked.points[20 : tracked.seen, 0] - x_true[20:])) < 1.0
+
+
+def test_an_edge_far_steeper_than_the_fitted_line_is_not_followed():
+    # 4 deg off the fitted line: not that line's drift (a streak of the table beside it)
+    img, swp = _bent_edge_joint(4.0)
+    dist = np.arange(4.0, 320.0, 2.0)
+    line = (swp + np.array([0.0, 1.2]))[None, :] + dist[:, None] * np.array([0.0, 1.0])[None, :]
+    tracked = edge_track.track_edge(img.astype(np.float64), line, np.array([1.0, 0.0]), 160.0, 70.0)
+    assert tracked.seen == 0 and np.array_equal(tracked.points, line)
 
 
 def test_an_occluder_continuing_the_tracked_edge_is_still_one():
     # a dark bar over the table right on the (bent) edge's line past the plate's corner
-    img, _ = _bent_edge_joint(2.5, occluder=True)
+    img, _ = _bent_edge_joint(1.5, occluder=True)
     det = vswp.detect_swp(img, VisionSettings())
     assert not det.ok or det.factors["occlusion"] < 0.5
