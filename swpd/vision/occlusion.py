@@ -26,8 +26,9 @@ LOCAL_OCCLUSION_TEST = True
 #: "corner" in mid-plate and the plate beyond it for an occluder); the first version took the
 #: first sample off the plate.
 CORNER_RUN_SAMPLES = 10
-#: Walk along the boundary line moved onto the plate's edge where it is seen (:mod:`.edge_track`),
-#: not along the straight line fitted at the seam end, whose slope error moves it off the edge
+#: A walk that sees an occluder is walked again along the boundary line moved onto the plate's
+#: edge where it is seen (:mod:`.edge_track`): the straight line fitted at the seam end moves off
+#: the edge by its direction error (only then: the tracking costs ~2 ms a walk)
 TRACK_EDGE = True
 #: A dark line that passes under an object (a fixture slot under a plate) ends at the object's
 #: edge as a seam ends at the plate's: there the region *beyond* that edge is the one that ends
@@ -102,13 +103,28 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     contrast = abs(plate - beyond)
     if contrast < 10:
         return 1.0
-    if TRACK_EDGE:
+    verdict = _walk_verdict(grey_f, line, u_out, vin, vout, plate, beyond)
+    if verdict < 1.0 and TRACK_EDGE:
+        # walked again along the plate's edge as followed: the straight line drifts off it
         tracked = _edge_track.track_edge(grey_f, line[:n_ok], u_out, plate, beyond)
         if tracked.seen:
             line = tracked.points
             inside, outside = line - 4.0 * u_out, line + 10.0 * u_out
             n_ok = _edge_track.inside_count(grey_f.shape, inside, outside)
             vin, vout = (_edge_track.smoothed_levels(grey_f, pts[:n_ok]) for pts in (inside, outside))
+            # (it only clears: where it sees more of an occluder, the straight walk's verdict
+            # stands - occluded-s-curve-steel: a view at 0.68 went to 0.05, its conduit beside the line)
+            verdict = max(verdict, _walk_verdict(grey_f, line, u_out, vin, vout, plate, beyond))
+    return verdict
+
+
+def _walk_verdict(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, vin: np.ndarray, vout: np.ndarray,
+                  plate: float, beyond: float) -> float:
+    """The occlusion factor from one walk: ``vin`` / ``vout`` the levels beside and beyond the
+    boundary at the samples of ``line``; ``plate`` / ``beyond`` their levels at the seam end."""
+    h, w = grey_f.shape
+    lim = np.array([w - 1, h - 1])
+    contrast = abs(plate - beyond)
     corner = _plate_corner_index(vin, plate, 0.5 * (plate + beyond))
     if COVERED_LINE_TEST:
         # the samples beyond the boundary take the level beside the line before (or without) the
