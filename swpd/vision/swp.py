@@ -96,7 +96,11 @@ up to BUTT_MAX_JOG_PX (staggered plate ends, a tab): each corner is its own plat
 Second chances, taken only when the first attempt found no boundary at the SWP end and kept
 only when they give a confident end: the seam followed on past where its ridge component
 stops (:mod:`.seam_end`), then the soft edge maps. A dark line running out of the frame at both
-ends (a fixture slot) is never the seam. ``vision.swp_end`` in-view: when the larger-x end runs
+ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
+covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
+tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
+:mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
+edges meet at the seam, makes such a view confident. ``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
@@ -352,7 +356,8 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         if _seam_retry.worth_retrying(an.detection, NO_BOUNDARY) and getattr(settings, "joint", "auto") != "tee":
             alt = _seam_retry.next_confident_seam(
                 grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
-                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings, reference_px, t0))
+                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings,
+                                        reference_px, t0))
             if alt is not None:
                 return alt
     if getattr(settings, "joint", "auto") != "tee":
