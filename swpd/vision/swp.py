@@ -96,7 +96,11 @@ up to BUTT_MAX_JOG_PX (staggered plate ends, a tab): each corner is its own plat
 Second chances, taken only when the first attempt found no boundary at the SWP end and kept
 only when they give a confident end: the seam followed on past where its ridge component
 stops (:mod:`.seam_end`), then the soft edge maps. A dark line running out of the frame at both
-ends (a fixture slot) is never the seam. ``vision.swp_end`` in-view: when the larger-x end runs
+ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
+covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
+tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
+:mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
+edges meet at the seam, makes such a view confident. ``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
@@ -131,6 +135,8 @@ from ..config import VisionSettings
 from . import boundary as _boundary
 from . import confidence as _conf
 from . import edges as _edges
+from . import faint_edge as _faint_edge
+from . import seam_retry as _seam_retry
 from . import fit as _fit
 from . import seam_end as _seam_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
@@ -347,6 +353,13 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         an = _analyse_seam(an, seam, settings, reference_px, t0)
         if an.detection.ok:
             return an
+        if _seam_retry.worth_retrying(an.detection, NO_BOUNDARY) and getattr(settings, "joint", "auto") != "tee":
+            alt = _seam_retry.next_confident_seam(
+                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
+                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings,
+                                        reference_px, t0))
+            if alt is not None:
+                return alt
     if getattr(settings, "joint", "auto") != "tee":
         # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
         # misses that the later tests accept: it is a tee's)
@@ -665,6 +678,8 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
             other.ok = False
             other.confidence = min(other.confidence, this.confidence)
             other.reason = f"the {name} image shows a stepped seam band ({this.reason})"
+    for this, other in ((dl, dr), (dr, dl)):
+        _faint_edge.confirm_by_other_view(this, other, settings.min_confidence)
     if dl.closed or dr.closed:
         if not (dl.closed and dl.swp_px is not None):
             dr.ok = False
