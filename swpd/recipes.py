@@ -15,7 +15,11 @@ What a recipe adds to a job:
   nominal SWP is refused as "part misplaced" (``ERR MISPLACED``) before any move;
 * ``standoff_mm``, ``fast_speed_mm_s``, ``slow_speed_mm_s``: the approach;
 * ``handoff``: ``move`` (swpd moves the torch), ``write`` (the result goes into robot
-  variables for the robot's own job; swpd does not move) or ``both``.
+  variables for the robot's own job; swpd does not move) or ``both``; with
+  ``handoff.variables.seam_first_p`` also the seam's points as consecutive P variables
+  (:mod:`swpd.handoff`);
+* ``orient_torch``, ``work_angle_deg``, ``travel_angle_deg``: the torch pose at the SWP
+  (the ``seam:`` section's keys of the same names when absent; :mod:`swpd.seamguide`).
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ from .config import ConfigError, build_section
 
 #: Recipe numbers a file may use (HR 2 is a 16-bit register; 0 is the default recipe).
 MAX_RECIPE = 999
+#: The most seam points one recipe may hand over as P variables (handoff.variables.seam_max_points).
+MAX_SEAM_P = 200
 #: DETECT with a fixed capture pose: the robot must be this close to it (mm, deg).
 AT_CAPTURE_POSE_MM = 1.0
 AT_CAPTURE_POSE_DEG = 1.0
@@ -53,6 +59,19 @@ class HandoffVariables:
     ewp_p: int = field(default=12, metadata={"min": 0, "max": 999})
     result_kind: Literal["B", "I"] = "B"
     result_index: int = field(default=10, metadata={"min": 0, "max": 999})
+    #: The seam's points (SWP first) go into P seam_first_p, seam_first_p + 1, ...; None: not written.
+    seam_first_p: int | None = field(default=None, metadata={"min": 0, "max": 999})
+    #: At most this many points; a seam giving more is refused (ERR DOUBT, result variable 3).
+    seam_max_points: int = field(default=20, metadata={"min": 2, "max": MAX_SEAM_P})
+    #: The I variable that receives the number of seam points written.
+    seam_count_i: int = field(default=11, metadata={"min": 0, "max": 999})
+
+    @property
+    def seam_p_range(self) -> range:
+        """The P variables the seam may occupy (empty when it is not handed over)."""
+        if self.seam_first_p is None:
+            return range(0)
+        return range(self.seam_first_p, self.seam_first_p + self.seam_max_points)
 
 
 @dataclass(frozen=True)
@@ -73,6 +92,10 @@ class Recipe:
     fast_speed_mm_s: float | None = field(default=None, metadata={"min": 0.1, "max": 2000})
     slow_speed_mm_s: float | None = field(default=None, metadata={"min": 0.1, "max": 2000})
     handoff: HandoffSettings = HandoffSettings()
+    # the torch pose at the SWP; None: the seam: section's (same ranges as there)
+    orient_torch: bool | None = None
+    work_angle_deg: float | None = field(default=None, metadata={"min": -60, "max": 60})
+    travel_angle_deg: float | None = field(default=None, metadata={"min": -45, "max": 45})
     #: The file it came from ("" for the built-in default), for messages.
     source: str = field(default="", metadata={"internal": True})
 
@@ -95,6 +118,17 @@ class Recipe:
                                      ("fast_speed_mm_s", self.fast_speed_mm_s),
                                      ("slow_speed_mm_s", self.slow_speed_mm_s)) if v is not None}
         return dataclasses.replace(motion, **changes)
+
+    @property
+    def writes_seam(self) -> bool:
+        """The seam's points go into P variables (write / both with handoff.variables.seam_first_p)."""
+        return self.writes_variables and self.handoff.variables.seam_first_p is not None
+
+    def seam_settings(self, seam):
+        """The config's seam settings with this recipe's torch angles and orient_torch."""
+        changes = {k: v for k, v in (("orient_torch", self.orient_torch), ("work_angle_deg", self.work_angle_deg),
+                                     ("travel_angle_deg", self.travel_angle_deg)) if v is not None}
+        return dataclasses.replace(seam, **changes)
 
     def vision_settings(self, vision):
         return vision if self.joint is None else dataclasses.replace(vision, joint=self.joint)
@@ -143,6 +177,25 @@ def _check(recipe: Recipe, motion, where: str) -> None:
     v = recipe.handoff.variables
     if len({v.swp_p, v.approach_p, v.ewp_p}) != 3:
         raise RecipeError(f"{where}: handoff.variables: swp_p, approach_p and ewp_p must differ")
+    _check_seam_variables(v, where)
+
+
+def _check_seam_variables(v: HandoffVariables, where: str) -> None:
+    """The seam's P block inside P000-P999, clear of the SWP / approach / EWP variables, and its
+    count variable not the result variable."""
+    seam = v.seam_p_range
+    if not seam:
+        return
+    if seam.stop - 1 > 999:
+        raise RecipeError(f"{where}: handoff.variables.seam_max_points: P{seam.start:03d} + {v.seam_max_points} "
+                          f"points runs past P999")
+    taken = [f"{name} P{n:03d}" for name, n in (("swp_p", v.swp_p), ("approach_p", v.approach_p),
+                                               ("ewp_p", v.ewp_p)) if n in seam]
+    if taken:
+        raise RecipeError(f"{where}: handoff.variables.seam_first_p: the seam's P{seam.start:03d}-P{seam.stop - 1:03d} "
+                          f"overlap {', '.join(taken)}")
+    if v.result_kind == "I" and v.result_index == v.seam_count_i:
+        raise RecipeError(f"{where}: handoff.variables.seam_count_i: I{v.seam_count_i:03d} is the result variable")
 
 
 def parse_recipe(data, motion, source: str) -> Recipe:
@@ -196,4 +249,4 @@ def book_for(settings) -> RecipeBook:
 
 
 __all__ = ["Recipe", "RecipeBook", "RecipeError", "HandoffSettings", "HandoffVariables",
-           "parse_recipe", "load_book", "book_for", "MAX_RECIPE"]
+           "parse_recipe", "load_book", "book_for", "MAX_RECIPE", "MAX_SEAM_P"]

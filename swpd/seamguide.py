@@ -12,6 +12,7 @@ one nearest the capture orientation (:func:`swpd.torch.roll_nearest`).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,44 @@ def torch_target(views: StereoViews, calib, capture_pose: Pose, swp_base, settin
         raise SeamGuideRefused("ENVELOPE", f"the torch would turn {turn:.1f} deg from the capture orientation "
                                f"(max seam.max_reorient_deg {settings.seam.max_reorient_deg:g})")
     return Pose.from_matrix(make_transform(R, np.asarray(swp_base, float))), path
+
+
+@dataclass(frozen=True)
+class TorchAtSwp:
+    """The torch pose DETECT hands over and GUIDE moves into, and the seam measured for it."""
+
+    pose: Pose                          # base frame; the SWP with the torch orientation
+    path: seampath.SeamPath | None      # measured for the seam frame or the seam handoff
+    oriented: bool                      # the pose is the seam frame's (seam.orient_torch)
+
+    def fields(self) -> dict:
+        """The DETECT / GUIDE reply's ``torch`` (and, oriented, ``travel normal``) fields."""
+        out: dict = {"torch": self.pose.as_list()}
+        if self.oriented and self.path is not None:
+            out.update(travel=self.path.swp.travel, normal=self.path.swp.normal)
+        return out
+
+
+def settings_for(settings, recipe):
+    """The settings with a recipe's seam and vision overrides (``recipe`` may be None)."""
+    if recipe is None:
+        return settings
+    return dataclasses.replace(settings, seam=recipe.seam_settings(settings.seam),
+                               vision=recipe.vision_settings(settings.vision))
+
+
+def torch_at_swp(det, calib, settings, *, keep: Pose | None = None, measure: bool = False) -> TorchAtSwp:
+    """The torch pose at a detection's SWP: the seam frame's with ``seam.orient_torch``, else
+    the orientation of ``keep`` (default: the capture pose); ``measure`` measures the seam even
+    then (the seam handoff). ``settings``: :func:`settings_for`'s. SeamGuideRefused as
+    :func:`torch_target`."""
+    cp = det.capture_pose
+    if settings.seam.orient_torch:
+        pose, path = torch_target(det.views, calib, cp, det.swp_base, settings)
+        return TorchAtSwp(pose, path, True)
+    path = measure_path(det.views, calib, cp, settings) if measure else None
+    k = keep or cp
+    return TorchAtSwp(Pose(*(float(v) for v in det.swp_base), k.rx, k.ry, k.rz), path, False)
 
 
 def measure_path(views: StereoViews, calib, capture_pose: Pose, settings) -> seampath.SeamPath:

@@ -36,7 +36,7 @@ from .recipes import Recipe, RecipeError, book_for
 from .robot.base import Controller, ControllerError
 from .robot.transaction import HoldReport, transactions_for
 from . import seamguide
-from .seamguide import SeamGuideRefused, StereoViews, torch_target as seam_torch_target
+from .seamguide import SeamGuideRefused, StereoViews
 from .systemd import Notifier
 from .vision import stepfit
 from .web import WebServer
@@ -627,10 +627,10 @@ class Service:
         self._refuse_misplaced(recipe, det)
         self.stored = det
         self.journal.detection_used(det)
-        cp = det.capture_pose
-        handed = await self._hand_off(recipe, det, Pose(*(float(v) for v in det.swp_base), cp.rx, cp.ry, cp.rz))
+        torch = await self._torch_at_swp(recipe, det)
+        handed = await self._hand_off(recipe, det, torch)
         return Reply.okay("DETECT", job=job.id, recipe=recipe.label, **self._detection_fields(det),
-                          ms=sum(det.timings_ms.values()), **handed)
+                          ms=sum(det.timings_ms.values()), **torch.fields(), **handed)
 
     async def _do_guide(self, job: Job) -> Reply:
         recipe = job.recipe or self.recipes.get(0)
@@ -649,20 +649,19 @@ class Service:
         self.journal.detection_used(det)
         # The torch keeps the orientation it had when GUIDE came (the first capture pose), or,
         # with seam.orient_torch, ends in the seam frame's torch pose (swpd.seamguide).
-        target = Pose(*(float(v) for v in det.swp_base), cp.rx, cp.ry, cp.rz)
-        if self.settings.seam.orient_torch:
-            target = self._seam_target(det)
-        handed = await self._hand_off(recipe, det, target, m)
+        torch = await self._torch_at_swp(recipe, det, keep=cp)
+        target = torch.pose
+        handed = await self._hand_off(recipe, det, torch, m)
         self.journal.move_target(target)
         result = await motion.guide(self.controller, target, m, poll_s=self.poll_s,
                                     on_phase=lambda ph: self._set_phase(f"{ph} approach"),
-                                    orient=self.settings.seam.orient_torch)
+                                    orient=torch.oriented)
         self.approach_dir = result.plan.direction
         self.last_guide = result
         self.journal.guided(result)
         return Reply.okay("GUIDE", job=job.id, recipe=recipe.label, **self._detection_fields(det),
                           at=result.reached.xyz, rxyz=_rxyz(result.reached), err=result.error_mm,
-                          s=time.monotonic() - job.started, recaptures=recaptures, **handed)
+                          s=time.monotonic() - job.started, recaptures=recaptures, **torch.fields(), **handed)
 
     async def _guide_write_only(self, job: Job, recipe: Recipe) -> Reply:
         """Handoff mode ``write``: the robot's own job moves, so swpd never does (no re-capture)."""
@@ -673,16 +672,15 @@ class Service:
         self._refuse_misplaced(recipe, det)
         self.stored = det
         self.journal.detection_used(det)
-        cp = det.capture_pose
-        target = Pose(*(float(v) for v in det.swp_base), cp.rx, cp.ry, cp.rz)
-        handed = await self._hand_off(recipe, det, target, m)
-        self.approach_dir = motion.plan_approach(target, m.approach_standoff_mm).direction
+        torch = await self._torch_at_swp(recipe, det)
+        handed = await self._hand_off(recipe, det, torch, m)
+        self.approach_dir = motion.plan_approach(torch.pose, m.approach_standoff_mm).direction
         try:
             at = await self.controller.read_position()
         except ControllerError as exc:
             raise PlcError("ROBOT", f"cannot read the robot position: {exc}") from None
         return Reply.okay("GUIDE", job=job.id, recipe=recipe.label, **self._detection_fields(det),
-                          at=at.xyz, s=time.monotonic() - job.started, recaptures=0, **handed)
+                          at=at.xyz, s=time.monotonic() - job.started, recaptures=0, **torch.fields(), **handed)
 
     # -- recipes and the handoff to the robot job ---------------------------------------
 
@@ -719,13 +717,14 @@ class Service:
     async def _with_handoff(self, recipe: Recipe, body):
         return await handoff.around_job(self.controller, recipe, body)
 
-    async def _hand_off(self, recipe: Recipe, det: Detection, target: Pose, m=None) -> dict[str, Any]:
+    async def _hand_off(self, recipe: Recipe, det: Detection, torch: seamguide.TorchAtSwp, m=None) -> dict[str, Any]:
         """Write the result for the robot job (write / both); the reply's ``vars`` fields."""
         if not recipe.writes_variables:
             return {}
         self._set_phase("writing the robot variables")
-        return await handoff.hand_off(self.controller, recipe, target, det.ewp_base,
-                                      m or recipe.motion_settings(self.settings.motion))
+        return await handoff.hand_off(self.controller, recipe, torch.pose, det.ewp_base,
+                                      m or recipe.motion_settings(self.settings.motion),
+                                      seam=torch.path, oriented=torch.oriented)
 
     async def _do_seam(self, job: Job) -> Reply:
         self.seam_path = None
@@ -741,12 +740,14 @@ class Service:
         self.seam_path = path
         return Reply.okay("SEAM", job=job.id, **seamguide.seam_fields(path))
 
-    def _seam_target(self, det: Detection) -> Pose:
+    async def _torch_at_swp(self, recipe: Recipe, det: Detection, keep: Pose | None = None) -> seamguide.TorchAtSwp:
+        """The torch pose at the SWP (the recipe's seam settings); the seam too for its handoff."""
+        settings = seamguide.settings_for(self.settings, recipe)
         try:
-            target, _ = seam_torch_target(det.views, self.calib, det.capture_pose, det.swp_base, self.settings)
+            return await asyncio.to_thread(seamguide.torch_at_swp, det, self.calib, settings, keep=keep,
+                                           measure=recipe.writes_seam)
         except SeamGuideRefused as exc:
             raise PlcError(exc.code, exc.message) from None
-        return target
 
     async def _sure_detection_for_guide(self) -> tuple[Detection, int, Pose]:
         """A detection sure enough to move on, re-capturing from other poses when needed.

@@ -16,6 +16,7 @@ only while HR 100 still holds its counter.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import re
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
@@ -37,6 +38,46 @@ def error_text(reply: Reply) -> str:
     return f"{reply.code} {_JOB_PREFIX.sub('', reply.message)}"
 
 
+def _floats(reply: Reply, key: str, count: int) -> tuple[float, ...] | None:
+    """A reply's comma-separated vector field, or None when absent, ``-`` or malformed."""
+    text = reply.get(key)
+    if not text or text == "-":
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        return None
+    return values if len(values) == count else None
+
+
+@dataclass(frozen=True)
+class TorchOutputs:
+    """The torch pose at the SWP and the seam frame (HR 200-214), from a reply's ``torch``,
+    ``travel``, ``normal`` (DETECT, GUIDE, SEAM) and ``n``, ``poor`` (SEAM) fields."""
+
+    rxyz: tuple[float, float, float] | None = None
+    travel: tuple[float, float, float] | None = None
+    normal: tuple[float, float, float] | None = None
+    seam_points: int = 0
+    seam_poor: int = 0
+
+    @property
+    def orientation(self) -> r.Orientation:
+        if self.rxyz is None:
+            return r.Orientation.NONE
+        return r.Orientation.SEAM_FRAME if self.travel is not None else r.Orientation.CAPTURE
+
+    @classmethod
+    def from_reply(cls, reply: Reply) -> "TorchOutputs":
+        torch = _floats(reply, "torch", 6)
+        if not reply.ok or torch is None:
+            return cls()
+        count = reply.get("n") if reply.command == "SEAM" else None
+        poor = reply.get("poor") if reply.command == "SEAM" else None
+        return cls(torch[3:6], _floats(reply, "travel", 3), _floats(reply, "normal", 3),
+                   int(count) if count and count.isdigit() else 0, int(poor) if poor and poor.isdigit() else 0)
+
+
 @dataclass(frozen=True)
 class JobOutputs:
     """What a finished job leaves in the output registers (from its reply)."""
@@ -46,23 +87,22 @@ class JobOutputs:
     ewp: tuple[float, float, float] | None = None
     tcp: tuple[float, float, float] | None = None
     job_number: int = 0
+    torch: TorchOutputs = TorchOutputs()
 
     @classmethod
     def from_reply(cls, reply: Reply) -> "JobOutputs":
-        def xyz(key: str):
-            text = reply.get(key)
-            if not text or text == "-":
-                return None
-            values = tuple(float(v) for v in text.split(","))
-            return values if len(values) == 3 else None
-
         conf = reply.get("conf")
         job = (reply.get("job") or "").rpartition("-")[2]
         if not reply.ok:
             m = _JOB_PREFIX.match(reply.message)
             job = m.group(1) if m else ""
-        return cls(confidence=float(conf) if conf not in (None, "-") else 0.0, swp=xyz("swp"),
-                   ewp=xyz("ewp"), tcp=xyz("at"), job_number=int(job) if job.isdigit() else 0)
+        swp = _floats(reply, "swp", 3)
+        torch = _floats(reply, "torch", 6)
+        if swp is None and reply.ok and reply.command == "SEAM" and torch is not None:
+            swp = torch[:3]      # SEAM: its torch pose stands on the SWP (the seam's first point)
+        return cls(confidence=float(conf) if conf not in (None, "-") else 0.0, swp=swp,
+                   ewp=_floats(reply, "ewp", 3), tcp=_floats(reply, "at", 3),
+                   job_number=int(job) if job.isdigit() else 0, torch=TorchOutputs.from_reply(reply))
 
 
 def reply_code(reply: Reply) -> int:
@@ -114,7 +154,8 @@ class Handshake:
         self.bank.set(r.HR_ERROR_TEXT, [0] * r.ERROR_TEXT_REGS)
         if request.command in JOB_COMMANDS:
             self.bank.set(r.HR_CONFIDENCE, [0])
-            self.bank.set(r.HR_SWP, [0] * 18)
+            for address, count in r.OUTPUT_BLOCKS:
+                self.bank.set(address, [0] * count)
         task = asyncio.create_task(self._run(req.counter, request, peer))
         self.tasks.add(task)
         task.add_done_callback(self.tasks.discard)
@@ -158,7 +199,7 @@ class Handshake:
         if ran:
             out = JobOutputs.from_reply(reply)
             if out.tcp is None and self.read_tcp is not None:
-                out = JobOutputs(out.confidence, out.swp, out.ewp, await self._tcp(), out.job_number)
+                out = dataclasses.replace(out, tcp=await self._tcp())
             self._write_outputs(out)
             self.bank.set(r.HR_LAST_COUNTER, [counter, state, code])
         if self.bank.get(r.HR_TAKEN)[0] == counter:
@@ -179,6 +220,11 @@ class Handshake:
         self.bank.set(r.HR_EWP, r.mm_words(out.ewp or (0.0, 0.0, 0.0)))
         self.bank.set(r.HR_TCP, r.mm_words(out.tcp or (0.0, 0.0, 0.0)))
         self.bank.set(r.HR_JOB_NUMBER, r.int32_words(out.job_number))
+        t = out.torch
+        zero = (0.0, 0.0, 0.0)
+        self.bank.set(r.HR_TORCH_RXYZ, r.deg_words(t.rxyz or zero) + r.unit_words(t.travel or zero)
+                      + r.unit_words(t.normal or zero))
+        self.bank.set(r.HR_ORIENTATION, [t.orientation, min(t.seam_points, 0xFFFF), min(t.seam_poor, 0xFFFF)])
 
     async def close(self) -> None:
         """Wait briefly for results still being published (the jobs are the service's)."""

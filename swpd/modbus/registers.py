@@ -3,7 +3,9 @@
 Addresses are 0-based protocol addresses (what a Modbus PDU carries; "HR 0" is 40001 in
 the 1-based convention some PLC tools show). Positions are signed 32-bit integers in
 0.001 mm, high word first; texts are ASCII, two characters a register, high byte first,
-padded with NUL.
+padded with NUL. The torch orientation (HR 200-205) is three signed 32-bit integers in
+0.0001 deg (the controller's own unit for Rx Ry Rz), the seam directions (HR 206-211) unit
+vectors as signed 16-bit integers in 0.0001.
 """
 
 from __future__ import annotations
@@ -40,8 +42,17 @@ HR_ERROR_TEXT = 150      # 150-189: the last refusal's code and message (80 char
 ERROR_TEXT_REGS = 40
 HR_RECIPE_NAME = 190     # 190-199: the name of the recipe in HR 132 (20 characters)
 RECIPE_NAME_REGS = 10
+# appended for the seam frame (protocols/modbus.md "Torch pose and seam frame")
+HR_TORCH_RXYZ = 200      # 200-205: the torch pose's Rx Ry Rz at the SWP (0.0001 deg)
+HR_TRAVEL = 206          # 206-208: the seam's travel direction at the SWP (unit, 0.0001)
+HR_NORMAL = 209          # 209-211: the work surface normal at the SWP (unit, 0.0001)
+HR_ORIENTATION = 212     # where HR 200-205 come from: Orientation below
+HR_SEAM_POINTS = 213     # SEAM: the number of seam points
+HR_SEAM_POOR = 214       # SEAM: how many of them are poorly determined
+#: The job outputs cleared when a job is taken: HR 110-127 and HR 200-214.
+OUTPUT_BLOCKS = ((HR_SWP, 18), (HR_TORCH_RXYZ, 15))
 #: Registers swpd serves (the PLC may read all of them, write only PLC_WRITABLE).
-BANK_SIZE = 200
+BANK_SIZE = 215
 
 
 class Command(enum.IntEnum):
@@ -54,6 +65,15 @@ class Command(enum.IntEnum):
     CHECK = 7          # calibration check from the stored poses (docs/calibration.md)
     CALIBRATE = 8      # automatic calibration from the current pose
     ACCEPT = 9         # accept the calibration after a failed or due check
+    SEAM = 10          # the seam in 3D and the torch pose at the SWP; no motion (protocols/plc.md)
+
+
+class Orientation(enum.IntEnum):
+    """HR 212: what the torch orientation in HR 200-205 is."""
+
+    NONE = 0           # no torch pose (a refused job, WATCH, LEAVE ...): HR 200-211 are 0
+    CAPTURE = 1        # the capture pose's orientation (seam.orient_torch off); no seam frame
+    SEAM_FRAME = 2     # the seam frame's torch pose; HR 206-211 hold its travel and normal
 
 
 class State(enum.IntEnum):
@@ -106,6 +126,27 @@ def mm_words(xyz) -> list[int]:
 
 def words_mm(regs) -> tuple[float, float, float]:
     return tuple(words_int32(regs[i], regs[i + 1]) / 1000.0 for i in range(0, 6, 2))  # type: ignore[return-value]
+
+
+def deg_words(angles) -> list[int]:
+    """Three angles (deg) as six registers in 0.0001 deg."""
+    out: list[int] = []
+    for v in angles:
+        out += int32_words(round(float(v) * 10000.0))
+    return out
+
+
+def words_deg(regs) -> tuple[float, float, float]:
+    return tuple(words_int32(regs[i], regs[i + 1]) / 10000.0 for i in range(0, 6, 2))  # type: ignore[return-value]
+
+
+def unit_words(vector) -> list[int]:
+    """A unit vector's three components as signed 16-bit registers in 0.0001."""
+    return [round(max(-1.0, min(1.0, float(v))) * 10000.0) & 0xFFFF for v in vector]
+
+
+def words_unit(regs) -> tuple[float, float, float]:
+    return tuple((v - 0x10000 if v & 0x8000 else v) / 10000.0 for v in regs[:3])  # type: ignore[return-value]
 
 
 def text_words(text: str, registers: int) -> list[int]:

@@ -12,6 +12,7 @@ import time
 from pymodbus.client import AsyncModbusTcpClient
 
 DETECT, GUIDE, WATCH, LEAVE, ABORT, RESET = 1, 2, 3, 4, 5, 6
+SEAM = 10
 IDLE, BUSY, DONE_OK, DONE_ERROR = 0, 1, 2, 3
 
 
@@ -22,6 +23,14 @@ def int32(high: int, low: int) -> int:
 
 def xyz_mm(regs: list[int]) -> tuple[float, float, float]:
     return tuple(int32(regs[i], regs[i + 1]) / 1000.0 for i in (0, 2, 4))
+
+
+def rxyz_deg(regs: list[int]) -> tuple[float, float, float]:
+    return tuple(int32(regs[i], regs[i + 1]) / 10000.0 for i in (0, 2, 4))
+
+
+def unit16(regs: list[int]) -> tuple[float, float, float]:
+    return tuple((v - (1 << 16) if v & 0x8000 else v) / 10000.0 for v in regs[:3])
 
 
 def ascii_text(regs: list[int]) -> str:
@@ -82,6 +91,12 @@ class Plc:
                 return await self.snapshot()
             assert time.monotonic() < end, f"request {counter} not done: {regs[:5]}"
             await asyncio.sleep(0.05)
+
+    async def torch(self) -> "Result":
+        """HR 200-214: the torch pose's Rx Ry Rz, the seam frame, the seam's point counts."""
+        a = await self.read(200, 15)
+        return Result(rxyz=rxyz_deg(a[0:6]), travel=unit16(a[6:9]), normal=unit16(a[9:12]),
+                      orientation=a[12], points=a[13], poor=a[14])
 
     async def snapshot(self) -> "Result":
         a = await self.read(100, 100)

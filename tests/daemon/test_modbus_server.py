@@ -120,10 +120,10 @@ async def test_writes_outside_hr_0_3_and_other_function_codes_are_refused():
     server = await _server(Runner())
     try:
         async with Plc(*server.address) as plc:
-            assert len(await plc.read(0, 125)) == 125 and len(await plc.read(125, 75)) == 75
+            assert len(await plc.read(0, 125)) == 125 and len(await plc.read(125, 90)) == 90
             rr = await plc.client.write_register(101, 2)
             assert rr.isError() and rr.exception_code == 2            # illegal data address
-            rr = await plc.client.read_holding_registers(200, count=1)
+            rr = await plc.client.read_holding_registers(215, count=1)
             assert rr.isError() and rr.exception_code == 2
             rr = await plc.client.write_coil(0, True)
             assert rr.isError() and rr.exception_code == 1            # illegal function
@@ -255,6 +255,7 @@ def test_every_plc_error_code_has_its_own_modbus_result_code():
 
 def test_every_line_protocol_command_but_the_queries_can_be_issued():
     """The Modbus command register reaches every line-protocol request a PLC sends to act
-    (the queries PING and STATUS have registers of their own)."""
+    (the queries PING and STATUS have registers of their own; SEAM measures the seam, its
+    points ``SEAM i`` are the line protocol's)."""
     from swpd.plc import COMMANDS
-    assert {c.name for c in r.Command} == set(COMMANDS) - {"PING", "STATUS", "SEAM"}
+    assert {c.name for c in r.Command} == set(COMMANDS) - {"PING", "STATUS"}
