@@ -69,6 +69,17 @@ def test_a_full_recipe_reads_back_every_key(tmp_path):
         (GOOD.replace("ewp_p: 22", "ewp_p: 20"), "handoff.variables", "must differ"),
         (GOOD.replace("result_kind: I", "result_kind: D"), "handoff.variables.result_kind", "'B'"),
         (GOOD.replace("number: 5", "number: 1000"), "number", "[0, 999]"),
+        (GOOD + "work_angle_deg: 70\n", "work_angle_deg", "[-60, 60]"),
+        (GOOD + "travel_angle_deg: -50\n", "travel_angle_deg", "[-45, 45]"),
+        (GOOD + "orient_torch: 1\n", "orient_torch", "true or false"),
+        (GOOD.replace("result_index: 3}", "result_index: 3, seam_first_p: 15}"), "handoff.variables.seam_first_p",
+         "P015-P034 overlap swp_p P020, approach_p P021, ewp_p P022"),
+        (GOOD.replace("result_index: 3}", "result_index: 3, seam_first_p: 990}"),
+         "handoff.variables.seam_max_points", "runs past P999"),
+        (GOOD.replace("result_index: 3}", "result_index: 3, seam_first_p: 30, seam_max_points: 201}"),
+         "handoff.variables.seam_max_points", "[2, 200]"),
+        (GOOD.replace("result_index: 3}", "result_index: 3, seam_first_p: 30, seam_count_i: 3}"),
+         "handoff.variables.seam_count_i", "I003 is the result variable"),
         (GOOD.replace("number: 5\n", ""), "number", "missing"),
         ("[1, 2]\n", "", "expected a mapping"),
         ("number: [5\n", "", "invalid YAML at line"),
@@ -79,6 +90,22 @@ def test_bad_recipes_give_one_line_naming_file_and_key(tmp_path, text, key, expe
         book(tmp_path, bad=text)
     msg = str(e.value)
     assert "\n" not in msg and msg.startswith(str(tmp_path / "bad.yaml")) and key in msg and expected in msg, msg
+
+
+def test_a_recipes_torch_angles_override_the_seam_section_and_only_those_it_names(tmp_path):
+    seam = config.Settings().seam
+    r = book(tmp_path, bracket=GOOD + "orient_torch: true\ntravel_angle_deg: -5.0\n").get(5)
+    s = r.seam_settings(seam)
+    assert (s.orient_torch, s.travel_angle_deg, s.work_angle_deg) == (True, -5.0, seam.work_angle_deg)
+    assert s.spacing_mm == seam.spacing_mm and s.max_reorient_deg == seam.max_reorient_deg
+    assert book(tmp_path).get(0).seam_settings(seam) == seam          # recipe 0: the seam: section
+    assert not r.writes_seam
+
+
+def test_a_seam_block_clear_of_the_other_variables_is_accepted(tmp_path):
+    r = book(tmp_path, bracket=GOOD.replace("result_index: 3}", "result_index: 3, seam_first_p: 23, "
+                                                               "seam_max_points: 50, seam_count_i: 4}")).get(5)
+    assert r.writes_seam and r.handoff.variables.seam_p_range == range(23, 73)
 
 
 def test_two_files_with_one_number_are_refused(tmp_path):
