@@ -15,6 +15,13 @@ The two protocols of the paper (section 5.2):
 
 A run that the daemon refuses (``ERR DOUBT``, ``ERR NOTFOUND``, ...) does not move the
 robot; it is counted as refused with the daemon's reason.
+
+``--orient`` turns ``seam.orient_torch`` on (``--work-angle`` / ``--travel-angle``): GUIDE
+ends in the seam frame's torch pose, and each run's orientation error is printed beside its
+position error: the angle between the torch axis (tool z) where the robot ended and the
+torch axis of the pose built from the scene's true seam frame (``swpd.sim.seam_truth``), and
+the whole rotation's error against that pose at the roll GUIDE chooses (nearest the capture
+orientation). ``--tilt DEG`` turns the workpiece about its X axis first (a tilted part).
 """
 
 from __future__ import annotations
@@ -55,6 +62,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="daemon config (default: config/swpd.yaml)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.add_argument("--plot", metavar="OUT.png", help="draw the per-run errors like the paper's figures")
+    p.add_argument("--orient", action="store_true",
+                   help="GUIDE into the seam frame (seam.orient_torch) and print the orientation error")
+    p.add_argument("--work-angle", type=float, default=0.0, help="--orient: seam.work_angle_deg (default 0)")
+    p.add_argument("--travel-angle", type=float, default=10.0, help="--orient: seam.travel_angle_deg (default 10)")
+    p.add_argument("--tilt", type=float, default=0.0, help="turn the workpiece about its X axis by DEG first")
     return p
 
 
@@ -69,6 +81,8 @@ class Run:
     total_mm: float | None
     recaptures: int
     seconds: float
+    axis_deg: float | None = None     # --orient: reached torch axis vs the true seam frame's
+    rotation_deg: float | None = None  # --orient: the whole orientation, at GUIDE's roll
 
     def as_json(self) -> dict:
         return {
@@ -77,7 +91,39 @@ class Run:
             "error_mm": None if self.error_mm is None else [round(v, 4) for v in self.error_mm],
             "total_mm": None if self.total_mm is None else round(self.total_mm, 4),
             "recaptures": self.recaptures, "seconds": round(self.seconds, 3), "reply": self.reply,
+            "axis_deg": None if self.axis_deg is None else round(self.axis_deg, 4),
+            "rotation_deg": None if self.rotation_deg is None else round(self.rotation_deg, 4),
         }
+
+
+@dataclasses.dataclass(frozen=True)
+class OrientationError:
+    axis_deg: float
+    rotation_deg: float
+
+
+def orientation_error(scene, calib, capture: Pose, truth: dict, reached: Pose, work_deg: float,
+                      travel_deg: float) -> OrientationError:
+    """The reached torch orientation against the torch pose of the scene's true seam frame
+    (``swpd.sim.seam_truth``: from the geometry, not the images) at the true SWP."""
+    from swpd.sim.render import left_camera_pose
+    from swpd.sim.seam_truth import seam_truth
+    from swpd.torch import SeamFrame, angle_between_deg, roll_nearest, rotation_angle_deg, torch_rotation
+
+    swp = np.asarray(truth["swp_base_mm"], float)
+    end = "x_max" if np.allclose(swp, scene.base_from_workpiece[:3, 3], atol=1e-6) else "x_min"
+    t = seam_truth(scene, calib, capture, end)
+    R_bc = left_camera_pose(calib, capture)[:3, :3]
+    want = torch_rotation(SeamFrame.build(swp, R_bc @ t.travel_cam, R_bc @ t.reference_cam), work_deg, travel_deg)
+    return OrientationError(angle_between_deg(reached.rotation[:, 2], want[:, 2]),
+                            rotation_angle_deg(reached.rotation, roll_nearest(want, capture.rotation)))
+
+
+def _tilted(scene, deg: float):
+    if not deg:
+        return scene
+    p = scene.pose_base
+    return dataclasses.replace(scene, pose_base=Pose(p.x, p.y, p.z, p.rx + deg, p.ry, p.rz))
 
 
 def _jittered_pose(base: Pose, rng: np.random.Generator) -> Pose:
@@ -108,6 +154,9 @@ async def run_bench(args: argparse.Namespace) -> dict[str, Any]:
     settings = config.load(args.config)
     settings = config.replace(settings, sim__enabled=True, sim__scene=args.scene, sim__seed=args.seed,
                               plc__port=0, modbus__port=0, logging__level="warning")
+    if args.orient:
+        settings = config.replace(settings, seam__orient_torch=True, seam__work_angle_deg=args.work_angle,
+                                  seam__travel_angle_deg=args.travel_angle)
     configure_logging(settings.logging.format, "warning")
     assembly = Assembly(settings)
     await assembly.build()
@@ -115,7 +164,7 @@ async def run_bench(args: argparse.Namespace) -> dict[str, Any]:
     await service.start()
     cell, rig, calib = assembly.cell, assembly.camera, assembly.calib
     model = cell.model
-    scene0 = rig.scene  # the scene the daemon's fake cell loaded from sim.scene
+    scene0 = _tilted(rig.scene, args.tilt)  # the scene the daemon's fake cell loaded from sim.scene
     capture0 = capture_pose_of(scene0, calib)
     rng = np.random.default_rng(args.seed)
     host, port = service.plc.address
@@ -147,9 +196,16 @@ async def run_bench(args: argparse.Namespace) -> dict[str, Any]:
             tries = re.search(r"\(from (\d+) capture poses\)", reply)
             recaptures = int(fields.get("recaptures", 0)) if moved else (int(tries.group(1)) - 1 if tries else 0)
             if moved:
-                err = model.pose().xyz - true_swp
-                runs.append(Run(i, True, reply, "", conf, [float(v) for v in err], float(np.linalg.norm(err)),
-                                recaptures, seconds))
+                reached = model.pose()
+                err = reached.xyz - true_swp
+                run = Run(i, True, reply, "", conf, [float(v) for v in err], float(np.linalg.norm(err)),
+                          recaptures, seconds)
+                if args.orient:
+                    o = orientation_error(scene, calib, capture, truth, reached, args.work_angle, args.travel_angle)
+                    # after a re-capture GUIDE's roll follows that capture's pose, not this one
+                    run = dataclasses.replace(run, axis_deg=o.axis_deg,
+                                              rotation_deg=None if recaptures else o.rotation_deg)
+                runs.append(run)
             else:
                 reason = reply.split(" ", 2)[2] if reply.count(" ") >= 2 else reply
                 runs.append(Run(i, False, reply, reason, conf, None, None, recaptures, seconds))
@@ -160,7 +216,7 @@ async def run_bench(args: argparse.Namespace) -> dict[str, Any]:
         await service.shutdown("bench done")
         await assembly.close()
     return {"scene": args.scene, "vary": args.vary, "repeats": args.repeats, "seed": args.seed,
-            "runs": [r.as_json() for r in runs], "summary": summarise(runs)}
+            "orient": args.orient, "tilt": args.tilt, "runs": [r.as_json() for r in runs], "summary": summarise(runs)}
 
 
 def summarise(runs: list[Run]) -> dict[str, Any]:
@@ -180,6 +236,11 @@ def summarise(runs: list[Run]) -> dict[str, Any]:
         summary["median_total_mm"] = round(float(np.median(totals)), 4)
         summary["max_total_mm"] = round(float(totals.max()), 4)
         summary["median_cycle_s"] = round(statistics.median(r.seconds for r in moved), 3)
+        for key in ("axis_deg", "rotation_deg"):
+            v = np.array([getattr(r, key) for r in moved if getattr(r, key) is not None])
+            if len(v):
+                summary[f"median_{key}"] = round(float(np.median(v)), 4)
+                summary[f"max_{key}"] = round(float(v.max()), 4)
     reasons: dict[str, int] = {}
     for r in runs:
         if not r.moved:
@@ -191,14 +252,18 @@ def summarise(runs: list[Run]) -> dict[str, Any]:
 
 def print_tables(result: dict[str, Any], out=sys.stdout) -> None:
     w = out.write
+    orient = result.get("orient", False)
+    extra = (" --orient" if orient else "") + (f" --tilt {result['tilt']:g}" if result.get("tilt") else "")
     w(f"python -m bench guide --scene {result['scene']} --vary {result['vary']} --repeats {result['repeats']}"
-      f" --seed {result['seed']}\n")
-    w(f"{'run':>3} {'moved':>5} {'dx mm':>8} {'dy mm':>8} {'dz mm':>8} {'total':>7} {'conf':>5} {'recap':>5}"
-      f"  reason\n")
+      f" --seed {result['seed']}{extra}\n")
+    w(f"{'run':>3} {'moved':>5} {'dx mm':>8} {'dy mm':>8} {'dz mm':>8} {'total':>7}"
+      + (f" {'axis':>6} {'rot':>6}" if orient else "") + f" {'conf':>5} {'recap':>5}  reason\n")
     for r in result["runs"]:
         e = r["error_mm"]
         cells = [f"{v:8.3f}" for v in e] if e else [f"{'-':>8}"] * 3
         total = f"{r['total_mm']:7.3f}" if r["total_mm"] is not None else f"{'-':>7}"
+        if orient:
+            total += "".join(f" {r[k]:6.2f}" if r[k] is not None else f" {'-':>6}" for k in ("axis_deg", "rotation_deg"))
         conf = f"{r['confidence']:5.2f}" if r["confidence"] is not None else f"{'-':>5}"
         w(f"{r['run']:>3} {'yes' if r['moved'] else 'no':>5} {' '.join(cells)} {total} {conf} "
           f"{r['recaptures']:>5}  {r['reason'][:90]}\n")
@@ -211,6 +276,9 @@ def print_tables(result: dict[str, Any], out=sys.stdout) -> None:
         for axis in "xyz":
             w(f"{axis + ' mm':9}{s[f'median_abs_{axis}_mm']:10.3f} {s[f'max_abs_{axis}_mm']:9.3f}\n")
         w(f"{'total mm':9}{s['median_total_mm']:10.3f} {s['max_total_mm']:9.3f}\n")
+        for key, label in (("axis_deg", "axis deg"), ("rotation_deg", "rot deg")):
+            if f"median_{key}" in s:
+                w(f"{label:9}{s[f'median_{key}']:10.3f} {s[f'max_{key}']:9.3f}\n")
         w(f"median GUIDE cycle {s['median_cycle_s']:.2f} s (capture, detection, two-speed approach)\n")
 
 

@@ -90,9 +90,9 @@ def torch_at_swp(det, calib, settings, *, keep: Pose | None = None, measure: boo
 
 def measure_path(views: StereoViews, calib, capture_pose: Pose, settings) -> seampath.SeamPath:
     """The SEAM command's result (base frame); SeamGuideRefused("DOUBT") when refused."""
-    from .stereo.seam_measure import measure_seam
+    from .stereo.seam_measure import JOINTS, measure_seam
 
-    joint = settings.vision.joint if settings.vision.joint in ("lap", "tee") else ""
+    joint = settings.vision.joint if settings.vision.joint in JOINTS else ""
     m = measure_seam(calib, views.left, views.right, views.det_left, views.det_right,
                      settings.seam.min_crossing_deg, joint=joint)
     try:

@@ -233,7 +233,7 @@ def _seam(out, args, calib, left, right, dl, dr, settings, pose, failed: bool) -
         raise BadInput("--seam needs the right image and --calib")
     if failed:
         return []
-    joint = settings.vision.joint if settings.vision.joint in ("lap", "tee") else ""
+    joint = settings.vision.joint if settings.vision.joint in seam_measure.JOINTS else ""
     m = seam_measure.measure_seam(calib, left, right, dl, dr, settings.seam.min_crossing_deg, joint=joint)
     base_from_camera = None
     if pose is not None:

@@ -10,6 +10,13 @@ are offset at the seam by more than ``STEP_MM`` (a lap's upper plate, a tee's we
 plate is the work surface and the other face is taken as the step's wall, perpendicular to
 it through the seam and facing the lower plate (not measured: the wall is seen edge-on); the
 reference direction is then the bisector of the two faces.
+
+A V-groove (``joint="v-groove"``) is between two flat plates: their top faces are measured as
+for a butt joint, but only with the plane model (the curved model, meant for a plate curved
+along the seam, bends into the groove's bias), and the free planes' miss of the SWP / EWP
+disparity is held to MAX_ANCHOR_MISS_GROOVE_PX: next to the groove's wide, dark bevels the
+free planes miss the detector's (correct, top-plane) seam ends by 0.7-0.8 px on the bench
+where a flat butt joint's miss by ~0.3 px, and a curved plate's by more than 10 px.
 """
 
 from __future__ import annotations
@@ -22,6 +29,8 @@ import numpy as np
 from . import seam as _seam
 from . import surface as _surface
 
+#: The joints measured their own way (``measure_seam(joint=)``; vision.joint names them).
+JOINTS = ("v-groove", "lap", "tee")
 #: Two sides' surfaces further apart than this at the seam are a stepped joint (mm).
 STEP_MM = 2.0
 #: A side whose alignment residual exceeds this (grey levels) is not trusted.
@@ -35,6 +44,8 @@ MAX_TRIANGULATION_OFF_MM = 1.5
 MAX_SIDES_DISAGREE_DEG = 3.0
 #: The free plane missing the SWP's or EWP's disparity by more than this refuses the frame (px).
 MAX_ANCHOR_MISS_PX = 0.6
+#: The same for a V-groove's top plates (see the module docstring).
+MAX_ANCHOR_MISS_GROOVE_PX = 1.2
 #: The image step along the SWP's tangent lifted onto the surface for the 3D tangent (px).
 LIFT_STEP_PX = 4.0
 
@@ -95,7 +106,9 @@ def _anchors(calib, rect, det_l, det_r) -> list[tuple[np.ndarray, float]]:
     return out
 
 
-def _fit_side(lr, rr, rect, seam_r, anchors, side: int, band_width_px: float) -> SideSurface | None:
+def _fit_side(lr, rr, rect, seam_r, anchors, side: int, band_width_px: float,
+              flat: bool = False) -> SideSurface | None:
+    """One side's surfaces; ``flat``: the plane model only (a V-groove's top plates)."""
     win = _surface.side_window(rect, seam_r, 0, len(seam_r) - 1, side, band_width_px)
     along = seam_r[min(5, len(seam_r) - 1)] - seam_r[0]
 
@@ -104,7 +117,7 @@ def _fit_side(lr, rr, rect, seam_r, anchors, side: int, band_width_px: float) ->
         return f if f is not None and f.converged and f.rms <= MAX_ALIGN_RMS else None
 
     free = fit(False, False)
-    plane, curved = fit(False, True), fit(True, True)
+    plane, curved = fit(False, True), (None if flat else fit(True, True))
     if free is None or (plane is None and curved is None):
         return None
     # the plane unless the curved model explains the strip clearly better
@@ -117,14 +130,14 @@ def _fit_side(lr, rr, rect, seam_r, anchors, side: int, band_width_px: float) ->
                        _surface.reproject(rect, seam_r, free.disparity(seam_r)), miss)
 
 
-def _side_surfaces(calib, left_img, right_img, line: _seam.CentreLine, det_l,
-                   det_r) -> tuple[list[SideSurface], _surface.Rectification, np.ndarray]:
+def _side_surfaces(calib, left_img, right_img, line: _seam.CentreLine, det_l, det_r,
+                   flat: bool = False) -> tuple[list[SideSurface], _surface.Rectification, np.ndarray]:
     rect = _surface.rectify(calib)
     lr, rr = _surface.rectified_pair(calib, rect, left_img, right_img)
     seam_r = _surface.to_rectified(calib, rect, line.points)
     anchors = _anchors(calib, rect, det_l, det_r)
     width = _band_width_px(det_l)
-    sides = [_fit_side(lr, rr, rect, seam_r, anchors, side, width) for side in (1, -1)]
+    sides = [_fit_side(lr, rr, rect, seam_r, anchors, side, width, flat) for side in (1, -1)]
     return [s for s in sides if s is not None], rect, seam_r
 
 
@@ -143,15 +156,16 @@ def _work_side(sides: list[SideSurface], joint: str) -> tuple[list[SideSurface],
     return [min(sides, key=lambda s: s.pin_cost)], True
 
 
-def _surface_doubt(work: list[SideSurface], normals: list[np.ndarray]) -> str:
+def _surface_doubt(work: list[SideSurface], normals: list[np.ndarray], groove: bool = False) -> str:
     """Why the measured surface is not to be used ("" when it is)."""
     if len(normals) == 2 and _angle_deg(normals[0], normals[1]) > MAX_SIDES_DISAGREE_DEG:
         return (f"the plates either side of the seam disagree by {_angle_deg(normals[0], normals[1]):.1f} deg "
                 f"(max {MAX_SIDES_DISAGREE_DEG:g}): the surface is not measured well enough")
     miss = max(s.anchor_miss_px for s in work)
-    if miss > MAX_ANCHOR_MISS_PX:
+    limit = MAX_ANCHOR_MISS_GROOVE_PX if groove else MAX_ANCHOR_MISS_PX
+    if miss > limit:
         return (f"the plate's plane misses the seam's ends by {miss:.2f} px of disparity (max "
-                f"{MAX_ANCHOR_MISS_PX:g}): the part is not flat along the seam (a curved plate?)")
+                f"{limit:g}): the part is not flat along the seam (a curved plate?)")
     return ""
 
 
@@ -166,8 +180,9 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     left_img, right_img = _grey(left_img), _grey(right_img)
     left = _seam.refine_centreline(left_img, det_l.seam_px, _band_width_px(det_l), det_l.swp_px)
     right = _seam.refine_centreline(right_img, det_r.seam_px, _band_width_px(det_r), det_r.swp_px)
-    sides, rect, seam_r = _side_surfaces(calib, left_img, right_img, left, det_l, det_r)
-    work, stepped = _work_side(sides, joint or det_l.joint)
+    kind = joint or det_l.joint
+    sides, rect, seam_r = _side_surfaces(calib, left_img, right_img, left, det_l, det_r, kind == "v-groove")
+    work, stepped = _work_side(sides, kind)
     if not work:
         match = _seam.match_epipolar(calib, left, right)
         poor = np.ones(len(left.points), bool)
@@ -191,7 +206,7 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     normals = [_surface.surface_normal_at(rect, s.free, seam_r[0]) for s in work]
     normal = np.mean(normals, axis=0)
     normal /= np.linalg.norm(normal)
-    reason = _surface_doubt(work, normals)
+    reason = _surface_doubt(work, normals, kind == "v-groove")
     reference = normal
     if stepped and travel is not None:
         reference = _bisector_with_wall(normal, travel, work[0].side, seam_r, rect, points)

@@ -92,3 +92,28 @@ def test_curved_plate_refused(calib):
     assert "not flat" in m.reason or "disagree" in m.reason
     with pytest.raises(seampath.SeamPathError):
         seampath.build(m, SeamSettings())
+
+
+def test_v_groove_frame_from_the_top_plates_and_points_on_the_groove_centre(calib):
+    """A V-groove told as such (vision.joint): the top plates' plane, the points on the groove's
+    centre line on the top plane (where the scene's truth and the detector's SWP are)."""
+    sc = scenes.load_scene("v-groove-steel")
+    pose, r, m = measured(calib, sc, seed=2)
+    assert m.ok, m.reason
+    truth = seam_truth.seam_truth(sc, calib, pose)
+    assert angle_between_deg(m.travel, truth.travel_cam) < 1.5
+    assert angle_between_deg(m.normal, truth.normal_cam) < 1.0
+    d = seam_truth.distance_to_line(m.points_mm, truth.points_cam)
+    inner = (np.linalg.norm(m.points_mm - truth.points_cam[0], axis=1) > 10) & (
+        np.linalg.norm(m.points_mm - truth.points_cam[-1], axis=1) > 10)
+    assert np.median(d[inner]) < 0.5
+
+
+def test_v_groove_not_told_is_refused_not_answered(calib):
+    """Without the joint the V-groove's plates are held to a butt joint's flatness: refused."""
+    sc = scenes.load_scene("v-groove-steel")
+    pose = sc.default_capture_pose(calib)
+    r = render.render_pair(sc, calib, pose, seed=2)
+    dl, dr = swp.detect_pair(r.left, r.right, VisionSettings(), calib)
+    m = seam_measure.measure_seam(calib, r.left, r.right, dl, dr)
+    assert not m.ok and "not flat" in m.reason
