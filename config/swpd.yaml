@@ -100,6 +100,7 @@ vision:
                            # lap / tee: located only when named here (the crevice beside the
                            # step's face; refused if the images show no lap / tee); auto refuses them.
                            # butt / v-groove: plate ends staggered at the SWP by up to 8 px are accepted
+                           # v-groove: the seam in 3D is measured on the top plates' plane (else refused)
   max_seam_width_px: 9.0   # a dark band wider than this is not a seam line
   min_confidence: 0.5      # below this an image's SWP is reported as not found
   swp_end: larger-x        # larger-x: the SWP is the seam end with the bigger image x (paper);
@@ -128,7 +129,8 @@ seam:                      # the seam in 3D (SEAM, swpd detect --seam) and the t
                            # tee: from the bisector of its two faces)
   travel_angle_deg: 10.0   # torch tilt about the lateral axis; > 0 a push angle (tip ahead)
   orient_torch: false      # GUIDE ends in this torch pose (approach along its axis) instead of
-                           # keeping the capture orientation
+                           # keeping the capture orientation (DETECT and the handoff give it too);
+                           # a recipe's orient_torch / work_angle_deg / travel_angle_deg override
   max_reorient_deg: 45.0   # GUIDE refuses (ENVELOPE) a torch pose turned more than this from capture
 
 motion:
