@@ -263,7 +263,8 @@ def print_tables(result: dict[str, Any], out=sys.stdout) -> None:
         cells = [f"{v:8.3f}" for v in e] if e else [f"{'-':>8}"] * 3
         total = f"{r['total_mm']:7.3f}" if r["total_mm"] is not None else f"{'-':>7}"
         if orient:
-            total += "".join(f" {r[k]:6.2f}" if r[k] is not None else f" {'-':>6}" for k in ("axis_deg", "rotation_deg"))
+            total += "".join(f" {r[k]:6.2f}" if r[k] is not None else f" {'-':>6}"
+                             for k in ("axis_deg", "rotation_deg"))
         conf = f"{r['confidence']:5.2f}" if r["confidence"] is not None else f"{'-':>5}"
         w(f"{r['run']:>3} {'yes' if r['moved'] else 'no':>5} {' '.join(cells)} {total} {conf} "
           f"{r['recaptures']:>5}  {r['reason'][:90]}\n")
