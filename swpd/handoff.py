@@ -99,8 +99,10 @@ def seam_poses(path, swp: Pose, oriented: bool) -> list[Pose]:
 def plan_seam(recipe, path, swp: Pose, oriented: bool) -> SeamHandoff | None:
     """What the recipe hands over of the seam; PlcError DOUBT when it has more points than fit."""
     v = recipe.handoff.variables
-    if path is None or v.seam_first_p is None:
+    if v.seam_first_p is None:
         return None
+    if path is None:   # the caller measures it for such a recipe; never hand over half a result
+        raise PlcError("DOUBT", f"not handing over: recipe {recipe.label} writes the seam, which was not measured")
     if len(path.points) > v.seam_max_points:
         raise PlcError("DOUBT", f"not handing over the seam: it gives {len(path.points)} points at "
                        f"seam.spacing_mm {path.spacing_mm:g}, recipe {recipe.label} has room for "

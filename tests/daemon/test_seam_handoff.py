@@ -7,14 +7,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_modbus_torch import true_frame, tilted_settings
-
+import yaml
 from modbus_cell import Cell, cell_settings
-from swpd.config import replace
-from swpd.geometry import Pose
-from swpd.torch import angle_between_deg, torch_rotation
+from test_modbus_torch import tilted_settings, true_frame
 
-pytestmark = pytest.mark.slow
+from swpd.config import Settings, replace
+from swpd.geometry import Pose
+from swpd.handoff import plan_seam
+from swpd.plc import PlcError
+from swpd.recipes import parse_recipe
+from swpd.torch import angle_between_deg, torch_rotation
 
 SEAM_LENGTH_MM = 360.0
 SPACING = 20.0
@@ -32,6 +34,7 @@ handoff:
 {extra}"""
 
 
+@pytest.mark.slow
 async def test_write_recipe_hands_over_the_seam_in_the_recipes_torch_pose(tmp_path):
     # the recipe turns orient_torch on and sets the angles (the config's seam: keeps orient_torch off)
     settings = replace(tilted_settings(tmp_path, seam__spacing_mm=SPACING), seam__orient_torch=False)
@@ -64,6 +67,7 @@ async def test_write_recipe_hands_over_the_seam_in_the_recipes_torch_pose(tmp_pa
         assert (rec.tool, rec.form) == (cell.model.tool_number, cell.model.arm_form)
 
 
+@pytest.mark.slow
 async def test_a_seam_longer_than_the_p_block_is_refused_and_nothing_is_written(tmp_path):
     (tmp_path / "2.yaml").write_text(recipe(5))
     async with Cell(cell_settings(tmp_path, seam__spacing_mm=SPACING)) as cell:
@@ -77,3 +81,11 @@ async def test_a_seam_longer_than_the_p_block_is_refused_and_nothing_is_written(
         assert v.get("B", 10) == 3                                    # refused: do not weld
         assert v.get("P", 10) == SENTINEL and v.get("P", 20) == SENTINEL
         assert cell.model.moves_accepted == 0
+
+
+def test_a_seam_recipe_without_a_measured_seam_hands_over_nothing(tmp_path):
+    r = parse_recipe(yaml.safe_load(recipe(5)), Settings().motion, "t.yaml")
+    assert r.writes_seam
+    with pytest.raises(PlcError) as e:
+        plan_seam(r, None, SENTINEL, False)
+    assert e.value.code == "DOUBT"
