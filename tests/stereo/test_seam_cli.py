@@ -54,3 +54,26 @@ def test_seam_needs_the_pair_and_calibration(rendered, capsys):
     code = main(["detect", str(d / "left.png"), "--seam"])
     _, err = capsys.readouterr()
     assert code == 2 and "--seam needs" in err
+
+
+@pytest.mark.slow
+def test_a_v_groove_is_measured_only_when_the_config_names_the_joint(tmp_path, capsys):
+    calib = calibration.load(CALIB)
+    sc = scenes.load_scene("v-groove-steel")
+    pose = sc.default_capture_pose(calib)
+    r = render.render_pair(sc, calib, pose, seed=2)
+    cv2.imwrite(str(tmp_path / "left.png"), r.left)
+    cv2.imwrite(str(tmp_path / "right.png"), r.right)
+    (tmp_path / "groove.yaml").write_text(f"calibration:\n  path: {CALIB}\nvision:\n  joint: v-groove\n")
+    args = ["detect", str(tmp_path / "left.png"), str(tmp_path / "right.png"), "--calib", str(CALIB),
+            "--pose", ",".join(map(str, pose.as_list())), "--seam", "--json"]
+    code = main(args)
+    out, _ = capsys.readouterr()
+    refused = json.loads(out)
+    assert code == 3 and refused["seam"] is None and "not flat" in refused["error"]
+    code = main(args + ["--config", str(tmp_path / "groove.yaml")])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    seam = json.loads(out)["seam"]
+    assert np.linalg.norm(np.subtract(seam["swp"]["xyz_mm"], r.truth["swp_base_mm"])) < 1.0
+    assert np.degrees(np.arccos(seam["swp"]["normal"][2])) < 1.0       # the table's plates face +Z
