@@ -188,28 +188,15 @@ async def run_bench(args: argparse.Namespace) -> dict[str, Any]:
             t0 = time.monotonic()
             reply = await _plc(reader, writer, "GUIDE", timeout=120.0)
             seconds = time.monotonic() - t0
-            fields = _reply_fields(reply)
-            truth = rig.last_truth or {}
-            true_swp = np.asarray(truth.get("swp_base_mm", [math.nan] * 3), float)
-            moved = reply.startswith("OK ")
-            conf = float(fields["conf"]) if "conf" in fields else None
-            tries = re.search(r"\(from (\d+) capture poses\)", reply)
-            recaptures = int(fields.get("recaptures", 0)) if moved else (int(tries.group(1)) - 1 if tries else 0)
-            if moved:
-                reached = model.pose()
-                err = reached.xyz - true_swp
-                run = Run(i, True, reply, "", conf, [float(v) for v in err], float(np.linalg.norm(err)),
-                          recaptures, seconds)
-                if args.orient:
-                    o = orientation_error(scene, calib, capture, truth, reached, args.work_angle, args.travel_angle)
-                    # after a re-capture GUIDE's roll follows that capture's pose, not this one
-                    run = dataclasses.replace(run, axis_deg=o.axis_deg,
-                                              rotation_deg=None if recaptures else o.rotation_deg)
-                runs.append(run)
-            else:
-                reason = reply.split(" ", 2)[2] if reply.count(" ") >= 2 else reply
-                runs.append(Run(i, False, reply, reason, conf, None, None, recaptures, seconds))
-            if moved:  # leave the workpiece before the next capture, as the cell would
+            run = _run_of(i, reply, seconds, rig.last_truth or {}, model.pose())
+            if run.moved and args.orient:
+                o = orientation_error(scene, calib, capture, rig.last_truth, model.pose(), args.work_angle,
+                                      args.travel_angle)
+                # after a re-capture GUIDE's roll follows that capture's pose, not this one
+                run = dataclasses.replace(run, axis_deg=o.axis_deg,
+                                          rotation_deg=None if run.recaptures else o.rotation_deg)
+            runs.append(run)
+            if run.moved:  # leave the workpiece before the next capture, as the cell would
                 await _plc(reader, writer, "LEAVE", timeout=60.0)
     finally:
         writer.close()
@@ -217,6 +204,21 @@ async def run_bench(args: argparse.Namespace) -> dict[str, Any]:
         await assembly.close()
     return {"scene": args.scene, "vary": args.vary, "repeats": args.repeats, "seed": args.seed,
             "orient": args.orient, "tilt": args.tilt, "runs": [r.as_json() for r in runs], "summary": summarise(runs)}
+
+
+def _run_of(i: int, reply: str, seconds: float, truth: dict, reached: Pose) -> Run:
+    """One run's position error (where the robot ended against the scene's true SWP), or its refusal."""
+    fields = _reply_fields(reply)
+    true_swp = np.asarray(truth.get("swp_base_mm", [math.nan] * 3), float)
+    moved = reply.startswith("OK ")
+    conf = float(fields["conf"]) if "conf" in fields else None
+    tries = re.search(r"\(from (\d+) capture poses\)", reply)
+    recaptures = int(fields.get("recaptures", 0)) if moved else (int(tries.group(1)) - 1 if tries else 0)
+    if not moved:
+        reason = reply.split(" ", 2)[2] if reply.count(" ") >= 2 else reply
+        return Run(i, False, reply, reason, conf, None, None, recaptures, seconds)
+    err = reached.xyz - true_swp
+    return Run(i, True, reply, "", conf, [float(v) for v in err], float(np.linalg.norm(err)), recaptures, seconds)
 
 
 def summarise(runs: list[Run]) -> dict[str, Any]:
