@@ -5,6 +5,8 @@ the straight seam runs 360 mm along the workpiece's -X from the SWP, its plates'
 
 from __future__ import annotations
 
+import asyncio
+
 import numpy as np
 import pytest
 import yaml
@@ -89,3 +91,31 @@ def test_a_seam_recipe_without_a_measured_seam_hands_over_nothing(tmp_path):
     with pytest.raises(PlcError) as e:
         plan_seam(r, None, SENTINEL, False)
     assert e.value.code == "DOUBT"
+
+
+@pytest.mark.slow
+async def test_over_hses_the_seam_p_variables_read_back_with_a_third_party_client(tmp_path):
+    """The same handoff over the HSES link; the P variables read back by yrcom as a robot job
+    (or a pendant) would see them: the seam's points SWP first, SPACING apart, base frame."""
+    yrcom = pytest.importorskip("yrcom")
+    (tmp_path / "2.yaml").write_text(recipe(40))
+    settings = replace(cell_settings(tmp_path, seam__spacing_mm=SPACING), controller__transport="hses")
+    async with Cell(settings) as cell:
+        rep = await cell.line("GUIDE 2")
+        assert rep.ok, rep.line()
+        n = cell.model.variables.get("I", 11)
+        host, port = cell.assembly.cell.addresses["hses"]
+
+        def read_back():
+            c = yrcom.HsesClient(host, port, timeout=2.0)
+            c.open()
+            try:
+                return [c.read_position_var(20 + i) for i in range(n)]
+            finally:
+                c.close()
+
+        pvars = await asyncio.to_thread(read_back)
+        xyz = np.array([[pv.axes[k] / 1000 for k in range(3)] for pv in pvars])
+        assert all(pv.data_type == 16 for pv in pvars)                 # base frame records
+        assert np.allclose(np.linalg.norm(np.diff(xyz, axis=0), axis=1)[:-1], SPACING, atol=0.05)
+        assert np.linalg.norm(xyz[0] - cell.swp_true()) < 1.5
