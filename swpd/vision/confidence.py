@@ -27,3 +27,8 @@ def fit_quality(rms: float, contrast: float, scale: float, noise: float = 0.0) -
 #: defocus, a rounded edge, low contrast; :mod:`swpd.vision.boundary`), where the sub-pixel
 #: models are less accurate (synthetic 1.5-2 px defocus: 0.5-1.2 px against <= 0.5 px crisp)
 SOFT_BOUNDARY = 0.8
+
+#: ``one_sided``: the seam end's boundary is one plate's edge only, the other plate running on
+#: past it (:mod:`swpd.vision.one_sided`): the SWP rests on one edge line, with no second
+#: plate's corner to check it against
+ONE_SIDED_BOUNDARY = 0.75

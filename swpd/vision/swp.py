@@ -132,6 +132,7 @@ from . import boundary as _boundary
 from . import confidence as _conf
 from . import edges as _edges
 from . import fit as _fit
+from . import one_sided as _one_sided
 from . import seam_end as _seam_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
@@ -489,6 +490,9 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         # butt's top edges do, and the stepped-joint models took blurred butt joints for laps,
         # 2.8 px off at confidence > 0.5 on a synthetic 2.5 px defocus)
         end, edges, cache = _soft_boundary_end(grey, seam, swp_at_hi, settings, end, edges, cache)
+        if not end.ok and end.reason.startswith(NO_BOUNDARY):
+            # one plate ends here, the other runs on, its edge a soft ramp (:mod:`.one_sided`)
+            end = _one_sided.one_sided_fallback(grey, seam, swp_at_hi, settings, end)
     tm["swp"] = (time.perf_counter() - t) * 1e3
     t = time.perf_counter()
     ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
