@@ -21,7 +21,7 @@ the plate's slow fall-off towards a dim edge does not move it).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,8 +53,15 @@ MAX_BEYOND_SHARE = 0.25
 MAX_EDGE_SLOPE = 1.0
 #: The ridge's end lies within this many px of the fitted edge (the band reaches the plate's end)
 MAX_RIDGE_GAP_PX = 24.0
-#: ``ramp``: exp(-(blur / RAMP_BLUR_SCALE_PX)^2): a soft ramp's middle is less sure than a crisp edge
-RAMP_BLUR_SCALE_PX = 16.0
+#: Edges crisper than this (blur sigma, px) are the end step's (its Canny boundary): one it
+#: missed is at a place its corridor rejects (a wedge-shaped gap opening at a staggered end, a
+#: tab), where this model's SWP was 5-12 px from the plate's corner on the real overviews
+MIN_RAMP_BLUR_PX = 1.5
+#: ``ramp``: exp(-(blur / RAMP_BLUR_SCALE_PX)^2). Where on a ramp of blur b the plate's corner
+#: is seen (by a labeller, and so by a welder checking it) scatters by ~+-0.8 b about its middle
+#: (real close-ups, b ~9-11 px: -7..+12 px along the seam). With ``one_sided`` the confidence
+#: falls below 0.5 from b ~7 px: there that scatter exceeds an 8 px tolerance
+RAMP_BLUR_SCALE_PX = 11.0
 
 
 @dataclass(frozen=True)
@@ -195,6 +202,25 @@ def _ending_side(steps: dict, noise: float) -> int:
     return sides[0] if len(sides) == 1 else 0
 
 
+def _not_a_t_junction(edge: SideStep, running: SideStep | None, band: float, plate: float, noise: float) -> str:
+    """Why the levels are not those of one plate ending beside a running one ("" when they are):
+    a seam band before the edge, as dark as the table beyond the ending plate (the gap shows the
+    table), and past the edge line the running plate still plate."""
+    if not (math.isfinite(band) and math.isfinite(plate)) or abs(plate - band) < MIN_STEP_NOISE * noise:
+        return "one-sided end: no seam band before the edge"
+    polarity = math.copysign(1.0, plate - band)
+    if (edge.level_out - band) * polarity > MAX_BEYOND_SHARE * abs(plate - band):
+        return "one-sided end: beyond the edge is not as dark as the seam (not the table)"
+    if running is None:
+        return "one-sided end: the other plate's side cannot be fitted"
+    # most of its level above the band's on both sides of the line (a lit plate's shading
+    # changes it gradually only)
+    before, past = (running.level_in - band) * polarity, (running.level_out - band) * polarity
+    if before < MIN_STEP_NOISE * noise or past < MIN_RUNNING_SHARE * before:
+        return "one-sided end: the other plate does not run on past the edge"
+    return ""
+
+
 def locate_one_sided_end(grey: np.ndarray, curve, s_end: float, half_width: float) -> OneSidedEnd | str:
     """The one-sided end of the seam whose local curve ``curve`` (oriented outwards) ends at
     ``s_end``; the reason as a string when the end is not one (or not clearly one)."""
@@ -209,18 +235,13 @@ def locate_one_sided_end(grey: np.ndarray, curve, s_end: float, half_width: floa
     edge = steps[side]
     if abs(edge.c0) > MAX_RIDGE_GAP_PX:
         return "one-sided end: the edge does not cross the seam at its end"
+    if edge.blur < MIN_RAMP_BLUR_PX:
+        return "one-sided end: a crisp edge the end step did not take for the boundary"
     running = running_side_step(fr, half_width, edge)
     band = _band_level(fr, half_width, edge)
-    plate = _plate_level(fr, half_width, edge)
-    polarity = math.copysign(1.0, plate - band)
-    if not math.isfinite(band) or abs(plate - band) < MIN_STEP_NOISE * noise:
-        return "one-sided end: no seam band before the edge"
-    if (edge.level_out - band) * polarity > MAX_BEYOND_SHARE * abs(plate - band):
-        return "one-sided end: beyond the edge is not as dark as the seam (not the table)"
-    # the other plate runs on: past the line it is still plate (its level far from the band's,
-    # most of what it is before the line; a lit plate's shading changes it gradually only)
-    if running is None or (running.level_out - band) * polarity < MIN_RUNNING_SHARE * (running.level_in - band) * polarity:
-        return "one-sided end: the other plate does not run on past the edge"
+    why = _not_a_t_junction(edge, running, band, _plate_level(fr, half_width, edge), noise)
+    if why:
+        return why
     return _located(curve, s_end, half_width, edge, running, band, noise)
 
 
@@ -249,8 +270,13 @@ def one_sided_fallback(grey: np.ndarray, seam, at_hi: bool, settings, refused):
 
     curve, s_end, _ = _end_curve(seam, at_hi)
     found = locate_one_sided_end(grey, curve, s_end, seam.half_width)
-    if isinstance(found, str) or found.confidence < settings.min_confidence:
+    if isinstance(found, str):
         return refused
+    if found.confidence < settings.min_confidence:
+        weakest = min(found.factors, key=found.factors.get)
+        note = (f"; as a one-sided end ({found.swp[0]:.0f}, {found.swp[1]:.0f}) at confidence {found.confidence:.2f} "
+                f"({weakest}; edge blur {found.edge.blur:.1f} px)")
+        return replace(refused, reason=refused.reason + note)
     x, y = found.swp
     half = int(ALONG_PX)
     window = (max(int(x) - half, 0), max(int(y) - half, 0), min(int(x) + half, grey.shape[1] - 1),

@@ -95,13 +95,14 @@ With ``vision.joint`` butt or v-groove declared, the plates' top edges may step 
 up to BUTT_MAX_JOG_PX (staggered plate ends, a tab): each corner is its own plate's.
 Second chances, taken only when the first attempt found no boundary at the SWP end and kept
 only when they give a confident end: the seam followed on past where its ridge component
-stops (:mod:`.seam_end`), then the soft edge maps. A dark line running out of the frame at both
-ends (a fixture slot) is never the seam. ``vision.swp_end`` in-view: when the larger-x end runs
-out of the image, the one end in view is the SWP.
+stops (:mod:`.seam_end`), then the soft edge maps, then a one-sided end (one plate ends on a
+soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running
+out of the frame at both ends (a fixture slot) is never the seam. ``vision.swp_end`` in-view:
+when the larger-x end runs out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
 :mod:`.stepped` (lap and tee geometry), :mod:`.occlusion`, :mod:`.confidence`, :mod:`.boundary`,
-:mod:`.seam_end`; this module: the detection record, closed seams, the entry points.
+:mod:`.seam_end`, :mod:`.one_sided`; this module: the detection record, closed seams, the entry points.
 
 A seam end (its point or a corner) within END_BORDER_MARGIN_PX of the image border is not
 located: the plate's edge there runs out of the frame (no EWP is reported; a SWP there is

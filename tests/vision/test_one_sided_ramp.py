@@ -28,14 +28,20 @@ TRUTH = ((GAP_X0 + GAP_X1 - 1) / 2, TOP - 0.5)
 S = replace(VisionSettings(), swp_end="in-view")
 
 
-def _scene(blur: float, seed: int, left_ends: bool = False) -> np.ndarray:
+def _scene(blur: float, seed: int, left_ends: bool = False, ramp: float | None = None) -> np.ndarray:
+    """The frame defocused by ``blur``; the right plate's top edge softened by ``ramp`` (a
+    rounded edge, default: the defocus alone)."""
+    top = np.zeros((H, W))
+    top[TOP:, :] = 1.0
+    if ramp is not None:
+        top = cv2.GaussianBlur(top, (0, 0), ramp)
     img = np.full((H, W), 6.0)
     img[:, 40:GAP_X0] = 42.0  # the left plate, the whole height
     if left_ends:
         img[:TOP, 40:GAP_X0] = 6.0
     img[:, GAP_X0:GAP_X1] = 12.0  # the gap (the table seen through it, lit a little)
     img[:TOP, GAP_X0:GAP_X1] = 6.0
-    img[TOP:, GAP_X1:700] = 34.0  # the right plate, from its top edge down
+    img[:, GAP_X1:700] = 6.0 + 28.0 * top[:, GAP_X1:700]  # the right plate, from its top edge down
     img = cv2.GaussianBlur(img, (0, 0), blur)
     img += np.random.default_rng(seed).normal(0.0, 1.5, img.shape)
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
@@ -68,3 +74,28 @@ def test_one_sided_end_is_not_located_with_the_larger_x_rule_when_that_end_leave
     img = cv2.warpAffine(img, m, (W, H), borderMode=cv2.BORDER_REPLICATE)
     det = vswp.detect_swp(img, VisionSettings())
     assert not det.ok
+
+
+def _upper_end(img):
+    seam = vswp.analyse(img, S).seam
+    assert seam is not None
+    p_lo, p_hi = seam.curve.point_at(np.array([seam.s_lo, seam.s_hi]))
+    curve, s_end, _ = _end_curve(seam, at_hi=bool(p_hi[1] < p_lo[1]))
+    return one_sided.locate_one_sided_end(img, curve, s_end, seam.half_width)
+
+
+def test_a_crisp_edge_is_left_to_the_end_step():
+    # a crisp edge the end step's Canny boundary search did not take is not this model's
+    found = _upper_end(_scene(0.7, 6))
+    assert isinstance(found, str) and "crisp" in found, found
+
+
+def test_a_very_soft_ramp_is_located_but_not_confidently():
+    # at blur ~10 px where the corner is seen on the ramp scatters beyond the tolerance: refused
+    img = _scene(2.5, 7, ramp=9.0)
+    found = _upper_end(img)
+    assert not isinstance(found, str), found
+    assert math.dist(found.swp, TRUTH) < 3.0
+    assert found.confidence < S.min_confidence
+    det = vswp.detect_swp(img, S)
+    assert not det.ok and "as a one-sided end" in det.reason, det.reason
