@@ -95,7 +95,8 @@ With ``vision.joint`` butt or v-groove declared, the plates' top edges may step 
 up to BUTT_MAX_JOG_PX (staggered plate ends, a tab): each corner is its own plate's.
 Second chances, taken only when the first attempt found no boundary at the SWP end and kept
 only when they give a confident end: the seam followed on past where its ridge component
-stops (:mod:`.seam_end`), then the soft edge maps. A dark line running out of the frame at both
+stops (:mod:`.seam_end`), then the soft edge maps, then a one-sided end (one plate ends on a
+soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running out of the frame at both
 ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
 tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
@@ -105,7 +106,7 @@ out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
 :mod:`.stepped` (lap and tee geometry), :mod:`.occlusion`, :mod:`.confidence`, :mod:`.boundary`,
-:mod:`.seam_end`; this module: the detection record, closed seams, the entry points.
+:mod:`.seam_end`, :mod:`.one_sided`; this module: the detection record, closed seams, the entry points.
 
 A seam end (its point or a corner) within END_BORDER_MARGIN_PX of the image border is not
 located: the plate's edge there runs out of the frame (no EWP is reported; a SWP there is
@@ -138,6 +139,7 @@ from . import edges as _edges
 from . import faint_edge as _faint_edge
 from . import seam_retry as _seam_retry
 from . import fit as _fit
+from . import one_sided as _one_sided
 from . import seam_end as _seam_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
@@ -502,6 +504,9 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         # butt's top edges do, and the stepped-joint models took blurred butt joints for laps,
         # 2.8 px off at confidence > 0.5 on a synthetic 2.5 px defocus)
         end, edges, cache = _soft_boundary_end(grey, seam, swp_at_hi, settings, end, edges, cache)
+        if not end.ok and end.reason.startswith(NO_BOUNDARY):
+            # one plate ends here, the other runs on, its edge a soft ramp (:mod:`.one_sided`)
+            end = _one_sided.one_sided_fallback(grey, seam, swp_at_hi, settings, end)
     tm["swp"] = (time.perf_counter() - t) * 1e3
     t = time.perf_counter()
     ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
