@@ -132,6 +132,7 @@ from . import boundary as _boundary
 from . import confidence as _conf
 from . import edges as _edges
 from . import fit as _fit
+from . import joint_evidence as _joint_evidence
 from . import seam_end as _seam_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
@@ -265,6 +266,10 @@ class Analysis:
     detection: ImageDetection
     grey: np.ndarray | None = None
     seam: _Seam | None = None
+    # the plates' top edges' offset along the seam (px) at the SWP end and at the other end
+    # (None: not located); an inferred lap must show its step at both (:mod:`.joint_evidence`)
+    swp_jog_px: float = 0.0
+    ewp_jog_px: float | None = None
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -320,7 +325,12 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
         an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
                                 replace(settings, joint=alt), reference_px, t0)
         if an_alt.detection.ok:
-            break
+            lap = _joint_evidence.lap_shown_at_both_ends(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
+            if alt != "lap" or lap.shown:
+                break
+            # (refused, and no tee tried: the step was there, it is the joint that is unclear)
+            an.detection.reason = f"not analysed as a lap joint: {lap.reason}; {an.detection.reason}"
+            return an
     else:
         return an
     an_alt.detection.joint = alt
@@ -524,6 +534,8 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
             det.initial_px = _tup(end.initial)
         _fail(det, end.reason, t0)
         return an
+    an.swp_jog_px = end.jog
+    an.ewp_jog_px = ewp.jog if ewp.ok and ewp.swp is not None else None
     if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
         det.ewp_px = _tup(ewp.swp)
         det.ewp_initial_px = _tup(ewp.initial)
