@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from ..config import VisionSettings
+from . import clutter as _clutter
 from . import fit as _fit
 
 
@@ -225,6 +226,11 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     # streak of table texture; they outscored the seam between dark plates on bright slotted
     # tables in the outside rendered pairs)
     score[_runs_out_at_both_ends(lab, xs, ys, mx, my, cxx, cyy, cxy, grey.shape, score > 0)] = 0
+    # one of a periodic row of parallel lines (a slotted table's slots; :mod:`.clutter`) is never the seam
+    line_like = (area >= 40) & (length >= 24) & (width <= 3 * max_w) & (length >= 5 * width)
+    line_like[0] = False
+    lines = _clutter.LineComponent(mx, my, 0.5 * np.arctan2(2 * cxy, cxx - cyy), width, line_like)
+    _clutter.drop_periodic(lines, score)
     # A seam runs inside the workpiece: bright plate on both sides. A plate's side wall seen
     # edge-on is also a thin dark line, but with the (darker) table on one side. Weigh the best
     # few candidates by the darker of their two sides.
