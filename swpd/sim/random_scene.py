@@ -43,6 +43,9 @@ SEAM_CONTRAST_MM = 8.0    # the seam's contrast is measured over this much seam 
 SEAM_CONTRAST_OFFSET_PX = 2.5
 #: a qualified seam is at least this many grey levels (and 2 noise sigmas) darker than the plate
 MIN_SEAM_CONTRAST = 6.0
+#: ... and open (no tack weld over it) for at least this many px from the SWP in both images:
+#: a tack ending closer has no seam end left to see (its outline and the plate's edge merge)
+SEAM_OPEN_AT_SWP_PX = 2.0
 
 
 @dataclass(frozen=True)
@@ -457,7 +460,8 @@ def qualify(cell: RandomCell, truth: dict, images: dict | None = None) -> Qualif
 
     Qualified when, in both images: the SWP lies EDGE_MARGIN_PX inside the image, the torch
     does not hide it, nothing (a tab, a tack weld, a clamp, a wire, the other plate) lies on
-    the sight line to it or to its two corners, the seam SEAM_IN_VIEW_MM into the plate is in
+    the sight line to it or to its two corners, no tack weld covers the seam within
+    SEAM_OPEN_AT_SWP_PX of it, the seam SEAM_IN_VIEW_MM into the plate is in
     the image too, and (given the ``images``) it is not in a saturated highlight and the seam
     beside it is visibly darker than the plate (:func:`seam_contrast`: MIN_SEAM_CONTRAST grey
     levels and two noise sigmas).
@@ -473,6 +477,7 @@ def qualify(cell: RandomCell, truth: dict, images: dict | None = None) -> Qualif
                                               HIDDEN_TOL_MM).items():
         if blocked.any():
             reasons.append(f"something stands between the {name} camera and the SWP")
+    reasons += _tack_at_swp(cell, truth)
     for name, seen in _seam_in_view(cell, truth).items():
         if not seen:
             reasons.append(f"the seam runs out of the {name} image within {SEAM_IN_VIEW_MM:g} mm of the SWP")
@@ -485,6 +490,29 @@ def qualify(cell: RandomCell, truth: dict, images: dict | None = None) -> Qualif
             reasons.append(f"the seam is too faint at the SWP in the {name} image "
                            f"({contrast:.1f} grey levels darker than the plate, less than {least:.1f})")
     return Qualification(not reasons, tuple(reasons))
+
+
+def _tack_at_swp(cell: RandomCell, truth: dict) -> list[str]:
+    """Why not qualified: a tack weld covers the seam within SEAM_OPEN_AT_SWP_PX of the SWP.
+
+    The sight-line test passes when the tack stops short of the SWP by a fraction of a mm and
+    the seam contrast (a mean over the first 8 mm) when the seam beyond the tack is dark
+    enough; the SWP is still hidden: the seam's end is under the tack."""
+    x_swp = truth["swp_workpiece_mm"][0]
+    inward = -1.0 if truth["swp_end"] == "x_max" else 1.0
+    tacks = cell.scene.dressing.tacks if cell.scene.dressing is not None else ()
+    # per tack on the seam's side of the SWP: the open seam between its near end and the SWP
+    gaps = [max(inward * (t.centre[0] - x_swp) - t.axes[0], 0.0) for t in tacks
+            if inward * (t.centre[0] - x_swp) + t.axes[0] > 0]
+    if not gaps:
+        return []
+    open_mm = min(gaps)
+    reasons = []
+    for name, key, cam in (("left", "swp_camera_mm", cell.calib.left), ("right", "swp_right_camera_mm", cell.calib.right)):
+        open_px = open_mm * float(cam.K[0, 0]) / float(np.linalg.norm(truth[key]))
+        if open_px < SEAM_OPEN_AT_SWP_PX:
+            reasons.append(f"a tack weld covers the seam to {open_px:.1f} px from the SWP in the {name} image")
+    return reasons
 
 
 def _corner_w(cell: RandomCell, truth: dict, k: int) -> list[float]:
