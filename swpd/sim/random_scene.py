@@ -508,7 +508,8 @@ def _tack_at_swp(cell: RandomCell, truth: dict) -> list[str]:
         return []
     open_mm = min(gaps)
     reasons = []
-    for name, key, cam in (("left", "swp_camera_mm", cell.calib.left), ("right", "swp_right_camera_mm", cell.calib.right)):
+    views = (("left", "swp_camera_mm", cell.calib.left), ("right", "swp_right_camera_mm", cell.calib.right))
+    for name, key, cam in views:
         open_px = open_mm * float(cam.K[0, 0]) / float(np.linalg.norm(truth[key]))
         if open_px < SEAM_OPEN_AT_SWP_PX:
             reasons.append(f"a tack weld covers the seam to {open_px:.1f} px from the SWP in the {name} image")

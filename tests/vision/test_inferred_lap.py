@@ -24,7 +24,7 @@ def test_staggered_butt_is_not_answered_as_a_lap():
     r = random_scene.render_cell(cell)
     assert r.truth["qualified"]
     dets = detect_pair(r.left, r.right, VisionSettings(), cell.calib)
-    for side, det in zip(("left", "right"), dets):
+    for side, det in zip(("left", "right"), dets, strict=True):
         if det.ok:   # an answer must be right: within 5 px of the seam's real end
             assert np.hypot(*np.subtract(det.swp_px, r.truth["swp_px"][side])) <= 5.0, (side, det.reason)
     assert not all(d.ok and d.joint == "lap" for d in dets)
