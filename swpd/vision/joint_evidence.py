@@ -12,6 +12,9 @@ So in auto mode a lap whose step shows at the SWP end is inferred only when the 
 located and steps too, by a similar amount (one upper plate's height; the stagger of a butt's
 two ends is drawn independently); otherwise the image is refused with that reason (an integrator
 who knows the workpiece is a lap sets ``vision.joint: lap``, which asks for one end's step only).
+
+Not told apart yet: a butt joint staggered at the seam's OTHER end is inferred a lap as before
+(random cell seed 1057: its right view's lap SWP 10 px off, refused by the occlusion factor only).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ class LapEvidence:
     reason: str          # why not (empty when shown)
 
 
-def lap_shown_at_both_ends(swp_jog_px: float, ewp_jog_px: float | None, step_px: float) -> LapEvidence:
+def lap_step_evidence(swp_jog_px: float, ewp_jog_px: float | None, step_px: float) -> LapEvidence:
     """Is an inferred lap's step (more than ``step_px``, the lap test's STEP_JOG_PX) one a
     staggered butt cannot show: not at the SWP end, or at both ends by similar amounts?"""
     if swp_jog_px <= step_px:

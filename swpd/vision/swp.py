@@ -267,7 +267,8 @@ class Analysis:
     grey: np.ndarray | None = None
     seam: _Seam | None = None
     # the plates' top edges' offset along the seam (px) at the SWP end and at the other end
-    # (None: not located); an inferred lap must show its step at both (:mod:`.joint_evidence`)
+    # (None: not located); an inferred lap's step at the SWP end must show at the other end too
+    # (:mod:`.joint_evidence`)
     swp_jog_px: float = 0.0
     ewp_jog_px: float | None = None
 
@@ -325,7 +326,7 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
         an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
                                 replace(settings, joint=alt), reference_px, t0)
         if an_alt.detection.ok:
-            lap = _joint_evidence.lap_shown_at_both_ends(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
+            lap = _joint_evidence.lap_step_evidence(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
             if alt != "lap" or lap.shown:
                 break
             # (refused, and no tee tried: the step was there, it is the joint that is unclear)

@@ -10,7 +10,7 @@ from swpd.config import VisionSettings
 from swpd.sim import random_scene
 from swpd.stereo import calibration
 from swpd.vision import detect_pair
-from swpd.vision.joint_evidence import lap_shown_at_both_ends
+from swpd.vision.joint_evidence import lap_step_evidence
 
 ROOT = Path(__file__).resolve().parents[2]
 #: a random cell: a butt joint, its plates staggered ~5 mm at the SWP end, the other end out of view
@@ -31,9 +31,9 @@ def test_staggered_butt_is_not_answered_as_a_lap():
 
 
 def test_a_step_at_the_swp_end_needs_a_similar_one_at_the_other():
-    assert lap_shown_at_both_ends(3.0, 2.4, 1.2).shown
-    assert lap_shown_at_both_ends(0.2, 2.4, 1.2).shown          # the other end's step only (lap-steel)
-    one_end = lap_shown_at_both_ends(5.2, None, 1.2)
+    assert lap_step_evidence(3.0, 2.4, 1.2).shown
+    assert lap_step_evidence(0.2, 2.4, 1.2).shown          # the other end's step only (lap-steel)
+    one_end = lap_step_evidence(5.2, None, 1.2)
     assert not one_end.shown and "not located" in one_end.reason
-    assert not lap_shown_at_both_ends(5.2, 0.3, 1.2).shown      # staggered at one end only
-    assert not lap_shown_at_both_ends(6.0, 1.9, 1.2).shown      # two unrelated steps
+    assert not lap_step_evidence(5.2, 0.3, 1.2).shown      # staggered at one end only
+    assert not lap_step_evidence(6.0, 1.9, 1.2).shown      # two unrelated steps
