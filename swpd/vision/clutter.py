@@ -47,13 +47,18 @@ class LineComponent:
 
 
 def _offsets(lines: LineComponent, i: int) -> np.ndarray:
-    """Perpendicular offsets (px) from line ``i`` of the lines parallel to it and alike (``i`` itself: 0)."""
+    """Where the lines parallel to line ``i`` and alike cross its normal through its centroid (px
+    along the normal; ``i`` itself: 0). Measured there, not at each line's own centroid: under
+    perspective a row's lines converge, and offsets taken at centroids along the row scatter."""
     d = np.abs(np.angle(np.exp(2j * (lines.theta - lines.theta[i])))) / 2
     ratio = lines.width / max(float(lines.width[i]), 1e-6)
     alike = lines.line_like & (d < np.radians(PARALLEL_DEG)) & (ratio < WIDTH_RATIO_MAX) & (ratio > 1 / WIDTH_RATIO_MAX)
     alike[i] = True
     nrm = np.array([-np.sin(lines.theta[i]), np.cos(lines.theta[i])])
-    return (lines.cx[alike] - lines.cx[i]) * nrm[0] + (lines.cy[alike] - lines.cy[i]) * nrm[1]
+    dx, dy = lines.cx[alike] - lines.cx[i], lines.cy[alike] - lines.cy[i]
+    ux, uy = np.cos(lines.theta[alike]), np.sin(lines.theta[alike])
+    # c_i + t n = c_j + s u_j  ->  t = cross(c_j - c_i, u_j) / cross(n, u_j)  (|cross(n, u_j)| ~ 1: parallel)
+    return (dx * uy - dy * ux) / (nrm[0] * uy - nrm[1] * ux)
 
 
 def _merged(offsets: np.ndarray) -> np.ndarray:

@@ -57,3 +57,16 @@ def _lines(offsets, theta=0.0, width=6.0):
 ])
 def test_a_periodic_row_of_parallel_lines(offsets, periodic):
     assert clutter.in_periodic_family(_lines(offsets), 0) is periodic
+
+
+def test_a_converging_row_seen_in_perspective_is_periodic():
+    # slots at one pitch on the table, converging towards a vanishing point; each piece's
+    # centroid lies elsewhere along its slot (cut by the workpiece, faded in a corner)
+    vanish = np.array([100.0, -2500.0])
+    feet = np.array([[x, 400.0] for x in (0.0, 70.0, 140.0, 210.0, 280.0)])
+    dirs = (feet - vanish) / np.linalg.norm(feet - vanish, axis=1)[:, None]
+    along = np.array([0.0, -250.0, 120.0, -180.0, 60.0])
+    c = feet + along[:, None] * dirs
+    theta = np.arctan2(dirs[:, 1], dirs[:, 0])
+    lines = clutter.LineComponent(c[:, 0], c[:, 1], theta, np.full(5, 6.0), np.ones(5, bool))
+    assert clutter.in_periodic_family(lines, 0) and clutter.in_periodic_family(lines, 2)
