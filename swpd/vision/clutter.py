@@ -7,11 +7,11 @@ view, but not one cut by the workpiece (it ends at the plate's edge, a "seam end
 boundary across it) or one fading out in a dark corner (random cells, dev seeds: 6 of the 9
 images with a wrong seam line looked at had taken a slot, on dark, bright and classic tables).
 
-What no seam shows: three or more parallel neighbours at a regular spacing, itself one of
+What no seam shows: four or more parallel neighbours at a regular spacing, itself one of
 them. A butt joint's seam has at most the two plates' outer edges parallel to it (three lines,
-two gaps); a ruler's edges are two lines. So a candidate that is one of FAMILY_MIN_LINES
-parallel lines whose consecutive gaps agree within GAP_RATIO_MAX is the table's, and is not
-taken for the seam. Perspective makes the slots converge and their gaps grow across the view;
+two gaps); a ruler's edges are two more, at their own spacing. So a candidate that is one of
+FAMILY_MIN_LINES parallel lines whose consecutive gaps agree within GAP_RATIO_MAX is the
+table's, and is not taken for the seam. Perspective makes the slots converge and their gaps grow across the view;
 both tolerances allow for the change between neighbours.
 """
 
@@ -21,12 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Lines this parallel (deg) count as one family (perspective fans a slot row by a few deg per pitch)
-PARALLEL_DEG = 8.0
+#: Lines this parallel (deg) count as one family (perspective fans a slot row by up to ~6 deg per
+#: pitch near its vanishing point: seed 1025's right view)
+PARALLEL_DEG = 15.0
 #: A periodic family has at least this many lines (the candidate one of them) ...
-FAMILY_MIN_LINES = 4
-#: ... whose consecutive gaps differ by at most this ratio
-GAP_RATIO_MAX = 1.4
+FAMILY_MIN_LINES = 5
+#: ... each gap within this ratio of the next (perspective changes a row's gaps by ~5-10 % per
+#: pitch; a seam, the plates' outer edges and a ruler's edges rarely line up so)
+GAP_RATIO_MAX = 1.3
 #: Two pieces of one slot (cut by the workpiece) are one line: offsets closer than this share of
 #: the gap, or than MERGE_PX, are merged
 MERGE_SHARE = 0.25
@@ -85,7 +87,8 @@ def in_periodic_family(lines: LineComponent, i: int) -> bool:
     n = FAMILY_MIN_LINES
     for start in range(max(0, k - n + 1), min(k, len(o) - n) + 1):
         gaps = np.diff(o[start:start + n])
-        if gaps.min() > 0 and gaps.max() <= GAP_RATIO_MAX * gaps.min():
+        steps = gaps[1:] / np.maximum(gaps[:-1], 1e-9)
+        if gaps.min() > 0 and np.all((steps <= GAP_RATIO_MAX) & (steps >= 1 / GAP_RATIO_MAX)):
             return True
     return False
 

@@ -49,11 +49,12 @@ def _lines(offsets, theta=0.0, width=6.0):
 
 
 @pytest.mark.parametrize("offsets, periodic", [
-    ([0, 60, 120, 180], True),           # a row of four at one pitch
+    ([0, 60, 120, 180, 240], True),      # a row of five at one pitch
     ([0, 60, 128, 200, 280], True),      # perspective: the gaps grow across the view
     ([-110, 0, 110], False),             # a seam and the plates' two outer edges
-    ([-110, 0, 110, 150], False),        # ... and a ruler's edge
-    ([0, 60, 250, 270], False),          # two pairs, not a row
+    ([-110, 0, 110, 135, 160], False),   # ... and a ruler's two edges
+    ([-110, 0, 110, 220], False),        # ... or a fourth line at the same spacing
+    ([0, 60, 250, 270, 330], False),     # pairs, not a row
 ])
 def test_a_periodic_row_of_parallel_lines(offsets, periodic):
     assert clutter.in_periodic_family(_lines(offsets), 0) is periodic
