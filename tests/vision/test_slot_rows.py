@@ -71,3 +71,16 @@ def test_a_converging_row_seen_in_perspective_is_periodic():
     theta = np.arctan2(dirs[:, 1], dirs[:, 0])
     lines = clutter.LineComponent(c[:, 0], c[:, 1], theta, np.full(5, 6.0), np.ones(5, bool))
     assert clutter.in_periodic_family(lines, 0) and clutter.in_periodic_family(lines, 2)
+
+
+def test_a_row_near_its_vanishing_point_fans_wide_and_is_periodic():
+    # ~6 deg between neighbours (seed 1025's right view): the candidate's neighbours two pitches
+    # away are 12 deg off its direction
+    vanish = np.array([140.0, -260.0])
+    feet = np.array([[x, 400.0] for x in (0.0, 70.0, 140.0, 210.0, 280.0)])
+    dirs = (feet - vanish) / np.linalg.norm(feet - vanish, axis=1)[:, None]
+    c = feet + np.array([0.0, -60.0, 40.0, -30.0, 20.0])[:, None] * dirs
+    lines = clutter.LineComponent(c[:, 0], c[:, 1], np.arctan2(dirs[:, 1], dirs[:, 0]), np.full(5, 6.0),
+                                  np.ones(5, bool))
+    assert np.degrees(abs(np.arctan2(dirs[0, 1], dirs[0, 0]) - np.arctan2(dirs[2, 1], dirs[2, 0]))) > 8
+    assert clutter.in_periodic_family(lines, 2)
