@@ -232,7 +232,7 @@ def test_tee_flange_side_is_the_crisp_top_edge_not_the_webs_end():
     # a guide-bench view (workpiece moved 20 mm, turned 4 deg) in which the web's side was once
     # taken for the flange's: the SWP landed 3 px along the seam with confidence 0.88
     from swpd.geometry import Pose
-    from swpd.service import capture_pose_of
+    from swpd.assembly import capture_pose_of
 
     scene0 = sc.load_scene("tee-steel")
     p = scene0.pose_base
