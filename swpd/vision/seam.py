@@ -233,7 +233,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     line_like = (area >= 40) & (length >= 24) & (width <= 3 * max_w) & (length >= 5 * width)
     line_like[0] = False
     lines = _clutter.LineComponent(mx, my, 0.5 * np.arctan2(2 * cxy, cxx - cyy), width, line_like)
-    _clutter.drop_periodic(lines, score)
+    _clutter.drop_periodic(lines, score, 5 if not rank else RETRY_POOL)   # (every line the ranking weighs)
     # A seam runs inside the workpiece: bright plate on both sides. A plate's side wall seen
     # edge-on is also a thin dark line, but with the (darker) table on one side. Weigh the best
     # few candidates by the darker of their two sides.
