@@ -43,6 +43,18 @@ def _declared_butt(settings: VisionSettings) -> bool:
     return getattr(settings, "joint", "auto") in ("butt", "v-groove")
 
 
+def _overlap_end(corners, u: np.ndarray) -> np.ndarray:
+    """A staggered butt's seam end: where the shorter plate ends, midway between the corners.
+
+    The plates are joined only where both are: the weld starts (and ends) where their overlap
+    does. ``u`` points outwards along the seam; the corner less far out is the shorter plate's.
+    (The midpoint of the two corners, the paper's rule for flush ends, lies half the stagger out
+    over one plate only.)
+    """
+    mid = 0.5 * (corners[0] + corners[1])
+    return mid + u * min(float((c - mid) @ u) for c in corners)
+
+
 #: A seam end (its point or a corner) closer than this to the image border is not located: the
 #: top-edge fits need the table beyond the edge (TOP_EDGE_STRIP_OUT_PX) plus the blur
 END_BORDER_MARGIN_PX = 8.0
@@ -345,7 +357,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
     else:
         swp_sub, corners_sub, fit_q, contrast_q, sym_q, sides, bdirs, jog, wfit, blurs, corners_plain, geo = ref
         end.jog = float(jog)
-        end.swp = swp_sub
+        end.swp = _overlap_end(corners_sub, u) if _declared_butt(settings) and jog > STEP_JOG_PX else swp_sub
         end.corners = corners_sub
         end.factors["fit"] = fit_q
         end.factors["contrast"] = contrast_q

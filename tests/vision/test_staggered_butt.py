@@ -16,8 +16,8 @@ SWP_A = np.array([420.3, 290.6])
 
 def staggered_butt(stagger_px: float):
     """The upper plate (image rows above the seam) ends at x = 420.3, the lower one
-    ``stagger_px`` shorter at that end (the far ends flush); truth: the midpoint of the two
-    corners (each plate's top edge meets its own seam edge)."""
+    ``stagger_px`` shorter at that end (the far ends flush); truth: where the overlap ends, the
+    shorter (lower) plate's corner moved across onto the line midway between the two corners."""
     upper, ta = butt_joint(**SCENE, length=LENGTH, swp=tuple(SWP_A))
     lower, tb = butt_joint(**SCENE, length=LENGTH - stagger_px, swp=(SWP_A[0] - stagger_px, SWP_A[1]))
     img = upper.copy()
@@ -26,7 +26,7 @@ def staggered_butt(stagger_px: float):
     # the corners on the upper (y < seam) and the lower side
     c_up = min(ta["corners"], key=lambda c: c[1])
     c_lo = max(tb["corners"], key=lambda c: c[1])
-    return img, 0.5 * (c_up + c_lo)
+    return img, np.array([c_lo[0], 0.5 * (c_up[1] + c_lo[1])])
 
 
 @pytest.mark.parametrize("stagger", [2.5, 4.0])
