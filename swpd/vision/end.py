@@ -8,7 +8,9 @@ fits and the confidence factors of :mod:`swpd.vision.swp`'s docstring.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import cv2
@@ -166,26 +168,45 @@ def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
     return out
 
 
-def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: VisionSettings, fine: bool = True) -> _End:
-    """Coarse step, the paper's fine step (``fine``; the EWP skips it) and the sub-pixel refinement."""
-    cv, s_end, s_in = _end_curve(seam, at_hi)
-    at_hi = True  # the local curve runs outwards: the end is at its high-s side
-    E = cv.point_at(np.array([s_end]))[0]
-    u = cv.tangent_at(s_end)
-    nrm = np.array([-u[1], u[0]])
-    hw = seam.half_width
-    h, w = grey.shape
-    # --- coarse step: boundary edges near the seam end -------------------------------------
+@dataclass
+class _Coarse:
+    """The coarse step at one seam end (paper 3.1): the seam's local curve running outwards,
+    the workpiece boundary found beside it and the corners where the seam's edges meet it."""
+
+    cv: object  # the local seam curve (a _fit curve), s growing towards the end
+    u: np.ndarray  # the seam's direction at the end, outwards
+    hw: float  # the seam's half width (px)
+    chains: list  # the edge chains of the crop around the seam end
+    boundary: dict  # side -> (sigma at the seam, points) of the nearest crossing chain
+    bcurves: dict  # side -> the boundary's fitted curve (a side without one uses the other's)
+    edge_curves: dict  # side -> the seam edge's curve (the centre curve when not separated)
+    corners: dict  # side -> where the seam edge meets the boundary
+    initial: np.ndarray  # the initial SWP: the corners' midpoint
+
+    @property
+    def nrm(self) -> np.ndarray:
+        return np.array([-self.u[1], self.u[0]])
+
+
+def _crop_chains(edges, chains_cache, E, shape):
+    """The edge chains of the crop around the seam end ``E`` (cached per crop), or None at the border."""
+    h, w = shape
     crop_half = 48
     x0, y0 = max(0, int(E[0]) - crop_half), max(0, int(E[1]) - crop_half)
     x1, y1 = min(w, int(E[0]) + crop_half + 1), min(h, int(E[1]) + crop_half + 1)
     if x1 - x0 < 8 or y1 - y0 < 8:
-        return _End(False, "seam end at the image border")
+        return None
     key = (x0, y0, x1, y1)
     if key not in chains_cache:
         chs = _edges.link_chains(edges[y0:y1, x0:x1], min_points=5)
         chains_cache[key] = [c.astype(np.float64) + [x0, y0] for c in chs]
-    chains = chains_cache[key]
+    return chains_cache[key]
+
+
+def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
+    """Per side, the nearest chain crossing the corridor beside the seam end and its fitted curve.
+
+    Returns (boundary, bcurves), or a failure's reason (str)."""
     boundary = {}
     band = hw + 1.5
     for side in (-1, 1):
@@ -195,7 +216,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
             cands.sort(key=lambda c: c[0])
             boundary[side] = cands[0]
     if not boundary:
-        return _End(False, "no workpiece boundary found at the seam end (occluded or outside the image?)")
+        return "no workpiece boundary found at the seam end (occluded or outside the image?)"
     bcurves = {}
     for side, (_sig0, pts) in boundary.items():
         deg = min(settings.poly_degree, 2)
@@ -203,39 +224,50 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         if bc is not None:
             bcurves[side] = bc
     if not bcurves:
-        return _End(False, "workpiece boundary cannot be fitted")
+        return "workpiece boundary cannot be fitted"
     for side in (-1, 1):
         if side not in bcurves:
             bcurves[side] = bcurves[-side]
-    sig_b = float(np.mean([boundary[s][0] for s in boundary]))
-    # seam-edge pixels (paper: the two parallel seam edges), before the boundary
+    return boundary, bcurves
+
+
+def _seam_edge_pixels(edges, chains_cache, seam: _Seam, fine: bool, shape) -> np.ndarray:
+    """The edge pixels in the seam's bounding box (cached); none for the EWP (it uses the centre line)."""
     exy = chains_cache.get("all") if fine else np.zeros((0, 2))
-    if exy is None:  # edge pixels in the seam's bounding box only (the EWP uses the centre line)
+    if exy is None:
+        h, w = shape
         bx0, by0 = np.maximum(np.floor(seam.points.min(0)) - 8, 0).astype(int)
         bx1, by1 = np.minimum(np.ceil(seam.points.max(0)) + 9, [w, h]).astype(int)
         yy, xx = np.nonzero(edges[by0:by1, bx0:bx1])
         exy = np.stack([xx + bx0, yy + by0], axis=1).astype(np.float64)
         chains_cache["all"] = exy
+    return exy
+
+
+def _seam_edge_curves(exy, cv, s_b: float, s_in: float, hw: float, settings: VisionSettings) -> dict:
+    """The seam's two edges (paper: the parallel seam edges) before the boundary at ``s_b``, each
+    fitted; the centre curve for both when the edge pixels do not form two separate edges."""
     s_all, t_all = cv.to_frame(exy)
     r_all = t_all - cv.t_at(s_all)
     in_band = np.abs(r_all) <= hw + 2.0
-    s_b = s_end + (sig_b if at_hi else -sig_b)
-    if at_hi:
-        in_band &= (s_all < s_b - 2.0) & (s_all > s_in)
-    else:
-        in_band &= (s_all > s_b + 2.0) & (s_all < seam.s_hi - 3)
+    in_band &= (s_all < s_b - 2.0) & (s_all > s_in)
     neg = in_band & (r_all < -0.3)
     pos = in_band & (r_all > 0.3)
     separated = neg.sum() >= 10 and pos.sum() >= 10 and _fit.fast_median(-r_all[neg]) > 0.6 and _fit.fast_median(r_all[pos]) > 0.6
+    if not separated:
+        return {-1: cv, 1: cv}
     edge_curves = {}
-    if separated:
-        for side, m in ((-1, neg), (1, pos)):
-            ec = _fit.fit_curve(exy[m], degree=settings.poly_degree, direction=cv.direction, origin=cv.origin, reject=2.5, min_tol_px=0.75)
-            edge_curves[side] = ec if ec is not None else cv
-    else:
-        edge_curves = {-1: cv, 1: cv}
+    for side, m in ((-1, neg), (1, pos)):
+        ec = _fit.fit_curve(exy[m], degree=settings.poly_degree, direction=cv.direction, origin=cv.origin, reject=2.5, min_tol_px=0.75)
+        edge_curves[side] = ec if ec is not None else cv
+    return edge_curves
+
+
+def _coarse_corners(edge_curves: dict, bcurves: dict, cv, s_b: float):
+    """Where each side's seam edge (else the centre curve) meets its boundary near ``s_b``; one
+    corner found serves both sides. None when neither side's meet."""
     corners = {}
-    lo, hi = (s_b - 25, s_b + 15) if at_hi else (s_b - 15, s_b + 25)
+    lo, hi = s_b - 25, s_b + 15
     for side in (-1, 1):
         p = _fit.intersect_curves(edge_curves[side], bcurves[side], lo, hi)
         if p is None:
@@ -243,212 +275,315 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
         if p is not None:
             corners[side] = p
     if not corners:
-        return _End(False, "seam and boundary do not intersect near the seam end")
+        return None
     if len(corners) == 1:
         only = next(iter(corners.values()))
         corners = {-1: only, 1: only}
+    return corners
+
+
+def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: VisionSettings, fine: bool):
+    """The coarse step: a _Coarse, or a failed _End."""
+    cv, s_end, s_in = _end_curve(seam, at_hi)
+    # the local curve runs outwards: the end is at its high-s side
+    E = cv.point_at(np.array([s_end]))[0]
+    u = cv.tangent_at(s_end)
+    nrm = np.array([-u[1], u[0]])
+    hw = seam.half_width
+    chains = _crop_chains(edges, chains_cache, E, grey.shape)
+    if chains is None:
+        return _End(False, "seam end at the image border")
+    found = _coarse_boundary(chains, E, u, nrm, hw, settings)
+    if isinstance(found, str):
+        return _End(False, found)
+    boundary, bcurves = found
+    sig_b = float(np.mean([boundary[s][0] for s in boundary]))
+    exy = _seam_edge_pixels(edges, chains_cache, seam, fine, grey.shape)
+    s_b = s_end + sig_b
+    edge_curves = _seam_edge_curves(exy, cv, s_b, s_in, hw, settings)
+    corners = _coarse_corners(edge_curves, bcurves, cv, s_b)
+    if corners is None:
+        return _End(False, "seam and boundary do not intersect near the seam end")
     initial = 0.5 * (corners[-1] + corners[1])
-    end = _End(True, initial=initial)
-    # --- fine step: the window -------------------------------------------------------------
+    return _Coarse(cv, u, hw, chains, boundary, bcurves, edge_curves, corners, initial)
+
+
+def _fine_window(initial, settings: VisionSettings, shape):
+    """The fine step's window (x0, y0, x1, y1; x1, y1 exclusive) around the initial SWP, or None
+    when too little of it lies inside the image."""
+    h, w = shape
     ww, wh = settings.window_width, settings.window_height
     cx, cy = int(round(initial[0])), int(round(initial[1]))
     wx0, wy0 = max(0, cx - ww // 2), max(0, cy - wh // 2)
     wx1, wy1 = min(w, cx + ww // 2 + 1), min(h, cy + wh // 2 + 1)
-    end.window = (wx0, wy0, wx1 - 1, wy1 - 1)
     if wx1 - wx0 < 7 or wy1 - wy0 < 7:
+        return None
+    return wx0, wy0, wx1, wy1
+
+
+def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: VisionSettings, fine: bool = True) -> _End:
+    """Coarse step, the paper's fine step (``fine``; the EWP skips it) and the sub-pixel refinement."""
+    co = _coarse_step(grey, edges, chains_cache, seam, at_hi, settings, fine)
+    if isinstance(co, _End):
+        return co
+    end = _End(True, initial=co.initial)
+    win = _fine_window(co.initial, settings, grey.shape)
+    if win is None:
         return _End(False, "window around the initial SWP is outside the image")
+    end.window = (win[0], win[1], win[2] - 1, win[3] - 1)
     if not fine:  # the EWP: coarse step and sub-pixel refinement only
-        ref = _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light=True)
-        if ref is None:
-            return _End(False, "EWP: sub-pixel fit failed", initial=initial)
-        end.swp, end.corners = ref[0], ref[1]
-        end.pixel_swp = initial
-        end.factors = {"fit": ref[2], "contrast": ref[3], "symmetry": ref[4]}
-        end.jog = float(ref[7])
-        end.confidence = float(np.prod(list(end.factors.values())))
-        return _inside_image(end, grey.shape)
-    # the paper's branch: broken edges near the SWP -> grey image + SUSAN
-    gaps = []
-    mx0, my0 = max(0, wx0 - 8), max(0, wy0 - 8)
-    crop_e = edges[my0 : min(h, wy1 + 8), mx0 : min(w, wx1 + 8)]
-    dist = cv2.distanceTransform((crop_e == 0).astype(np.uint8), cv2.DIST_L2, 3)
-    for side in (-1, 1):
-        bc = bcurves[side]
-        sb, _ = bc.to_frame(corners[side][None])
-        sb = float(sb[0])
-        # boundary from the corner outwards (away from the seam), inside the window
-        outward = np.sign(float((bc.direction) @ nrm)) * side
-        samp = bc.sample(sb, sb + outward * (ww / 2), 0.5)
-        gaps.append(_edges.coverage_gap(dist, samp - [mx0, my0], 0.5, distance=True))
-        ec = edge_curves[side]
-        se, _ = ec.to_frame(corners[side][None])
-        se = float(se[0])
-        back = -1.0 if at_hi else 1.0
-        samp = ec.sample(se, se + back * (wh / 2), 0.5)
-        gaps.append(_edges.coverage_gap(dist, samp - [mx0, my0], 0.5, distance=True))
-    gap = max(gaps)
-    reach = max(3.0, hw + 2.5)
-
-    def nearest(cxy):
-        out = {}
-        for side in (-1, 1):
-            if len(cxy):
-                d = np.linalg.norm(cxy - corners[side], axis=1)
-                i = int(np.argmin(d))
-                if d[i] <= reach:
-                    out[side] = cxy[i]
-        return out
-
-    def on_grey():
-        # SUSAN in the window, on the part that can hold the two corners (they are looked for
-        # within ``reach`` of the coarse ones; the mask radius and the 5x5 suppression need 6 px more)
-        cc = np.stack([corners[-1], corners[1]])
-        gx0 = int(max(wx0, np.floor(cc[:, 0].min() - reach - 6)))
-        gy0 = int(max(wy0, np.floor(cc[:, 1].min() - reach - 6)))
-        gx1 = int(min(wx1, np.ceil(cc[:, 0].max() + reach + 7)))
-        gy1 = int(min(wy1, np.ceil(cc[:, 1].max() + reach + 7)))
-        if gx1 - gx0 < 8 or gy1 - gy0 < 8:
-            return np.zeros((0, 2))
-        contrast = max(8.0, 0.3 * seam.depth)
-        sc = _corners.susan_corners(grey[gy0:gy1, gx0:gx1], brightness_threshold=contrast)
-        return sc.xy + [gx0, gy0] if len(sc) else np.zeros((0, 2))
-
-    found = {}
-    if gap <= settings.max_gap_px:
-        end.source = "edges"
-        cand_xy = []
-        # the ordered edge chains in the window (the crop's chains, cut to the window plus a
-        # margin so that triangles near the window's border still have both arms)
-        mg = settings.d_max + 2
-        for ch in chains:
-            inside = (ch[:, 0] >= wx0 - mg) & (ch[:, 0] < wx1 + mg) & (ch[:, 1] >= wy0 - mg) & (ch[:, 1] < wy1 + mg)
-            if inside.sum() < 2 * settings.d_min + 1:
-                continue
-            idx = np.flatnonzero(inside)
-            sub = ch[idx[0] : idx[-1] + 1]
-            oc = _edges.orient_chain(sub, grey)
-            cc = _corners.triangle_corners(oc, settings.d_min, settings.d_max, settings.alpha_max_deg)
-            if len(cc):
-                xy = cc.xy[cc.convex]
-                inw = (xy[:, 0] >= wx0) & (xy[:, 0] < wx1) & (xy[:, 1] >= wy0) & (xy[:, 1] < wy1)
-                cand_xy.append(xy[inw])
-        found = nearest(np.concatenate(cand_xy) if cand_xy else np.zeros((0, 2)))
-        if len(found) < 2:
-            # the edges gave no corner where the seam meets the boundary: the recognised image
-            # lacks the information (paper's branch) - try the grey window
-            g_found = nearest(on_grey())
-            if len(g_found) > len(found):
-                found, end.source = g_found, "grey"
-    else:
-        end.source = "grey"
-        found = nearest(on_grey())
-    if len(found) == 2 and np.linalg.norm(found[-1] - found[1]) < 1e-9 and np.linalg.norm(corners[-1] - corners[1]) > 2:
-        found.pop(1)
-    pix = {s: found.get(s, corners[s]) for s in (-1, 1)}
+        return _ewp_end(end, grey_f, co, seam, settings, grey.shape)
+    found, end.source = _pixel_corners(grey, edges, co, win, seam, settings)
+    pix = {s: found.get(s, co.corners[s]) for s in (-1, 1)}
     end.pixel_swp = 0.5 * (pix[-1] + pix[1])
     end.factors["corners"] = {2: 1.0, 1: 0.85, 0: 0.7}[len(found)]
     # --- sub-pixel refinement --------------------------------------------------------------
-    ref = _refine_end(grey_f, initial, u, bcurves, hw, seam, settings)
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings)
     if ref is None:
         end.swp = end.pixel_swp
         end.corners = [pix[-1], pix[1]]
         end.factors["fit"] = 0.3
         end.reason = "sub-pixel fit failed; pixel-level corners used"
     else:
-        swp_sub, corners_sub, fit_q, contrast_q, sym_q, sides, bdirs, jog, wfit, blurs, corners_plain, geo = ref
-        end.jog = float(jog)
-        end.swp = _overlap_end(corners_sub, u) if _declared_butt(settings) and jog > STEP_JOG_PX else swp_sub
-        end.corners = corners_sub
-        end.factors["fit"] = fit_q
-        end.factors["contrast"] = contrast_q
-        end.factors["symmetry"] = sym_q
-        # the sub-pixel top-edge fits found the boundary on both sides: a coarse search that saw it
-        # on one side only (bench: every S-curve right view, errors <= 0.3 px) costs little
-        end.factors["boundary"] = (1.0 if len(boundary) == 2 else BOUNDARY_COARSE_ONE_SIDE) if sides == 2 else 0.7
-        if geo.get("faint_side") is not None:
-            end.factors["faint_edge"] = _faint.FAINT_EDGE_ONE_VIEW
-            end.reason = ("one plate's top edge is too faint to measure a step against (the other's line is used "
-                          "for both): a stereo pair's other view must show the plates' edges meeting at the seam")
-        occ_side = {sd: _boundary_ends_at_plate(grey_f, corners_plain[0 if sd < 0 else 1], bdirs[sd], u) for sd in (-1, 1)}
-        occ = min(occ_side.values())
-        if geo.get("faint_side") is not None:  # a faint edge's walk measures the plate's texture
-            occ = occ_side[-geo["faint_side"]]
-        joint = getattr(settings, "joint", "auto")
-        stepped = joint in ("lap", "tee")
-        lower = 0
-        if stepped:
-            # A lap or tee joint (vision.joint): the SWP is where the crevice's centre line meets
-            # the lower plate's (flange's) top edge, which runs on under the crevice; the other
-            # side's "boundary" is the step's: the upper plate's end (displaced along the seam
-            # by the step's height) or the web's end edge (which runs up the web).
-            lower = _lower_plate_side(boundary, occ_side, blurs, geo["q_side"], joint, geo)
-            st = _stepped_swp(geo, lower, joint, grey_f)
-            if isinstance(st, str):
-                return _End(False, f"{joint} joint: {st}", initial=initial)
-            end.swp, end.corners, lower, shoulder_q = st
-            if joint == "lap":
-                end.factors["shoulder"] = shoulder_q
-            elif _tee_crisp_side(geo) == 0 and _brighter_side(geo) != lower:
-                # Neither side's top edge is clearly the flange's (both crisp), and the fit's
-                # choice is not the brighter side (the flange faces the cameras; the bench's web
-                # faces are darker on every view): the brighter side is taken, as doubtful as far
-                # as the two sides' lines meet the crevice apart (the web's end edge taken for
-                # the flange's moved guide-run SWPs 0.33-0.43 px along the seam, 1.6-2.6 mm).
-                alt = _stepped_swp(geo, -lower, joint, grey_f)
-                if not isinstance(alt, str):
-                    d_alt = float(np.linalg.norm(alt[0] - end.swp))
-                    end.swp, end.corners, lower = alt[0], alt[1], alt[2]
-                    end.factors["flange"] = float(np.exp(-((d_alt / TEE_SIDE_SCALE_PX) ** 2)))
-                    if end.factors["flange"] < 0.5:
-                        end.reason = (f"tee joint: the flange's side is not clear, the two sides' top edges meet "
-                                      f"the crevice {d_alt:.2f} px apart")
-            occ = occ_side[lower]
-            end.factors["fit"] = float(np.clip(np.sqrt(geo["q_band"] * geo["q_side"][lower]) * 1.15, 0, 1))
-            # the crevice's edges against the noise (beside a tee's dark web face the band is
-            # shallow below its darker side, but each edge is a clear step) and the lower
-            # plate's top edge: the other side's "boundary" is not used
-            prof = geo["prof"]
-            edge_contrast = min(abs(prof.level_neg - prof.level_gap), abs(prof.level_pos - prof.level_gap))
-            end.factors["contrast"] = float(np.clip(min(edge_contrast * max(wfit, 1.0), geo["conts"][lower])
-                                                    / (6 * geo["noise"] + 1e-3), 0, 1))
-            end.factors["symmetry"] = 1.0  # both corners lie on the one boundary line
-            end.factors["boundary"] = 1.0 if lower in boundary else 0.7
-        end.factors["occlusion"] = occ
-        if occ < 0.5:
-            end.reason = "SWP occluded? the boundary edge runs on past the plate (an occluder's silhouette)"
-        # Safety: bands this model cannot locate without bias. A step at the seam (lap / tee:
-        # the dark band is the crevice plus the step's face, its centre ~1 px off the crevice's)
-        # and a band wider than the detector is tuned for are refused, not guessed.
-        end.factors["band"] = 1.0
-        if stepped:
-            if wfit > 2.0 * settings.max_seam_width_px + 1.0:
-                end.factors["band"] = 0.05
-                end.reason = f"seam band {wfit:.1f} px wide, wider than vision.max_seam_width_px"
-        elif jog > (BUTT_MAX_JOG_PX if _declared_butt(settings) else STEP_JOG_PX):
-            end.factors["band"] = 0.05
-            end.reason = (f"the plate edges step by {jog:.1f} px at the seam (a lap or tee joint's step face beside "
-                          "the crevice?): the band centre would be biased; set vision.joint for a lap or tee (butt: staggered plate ends)")
-        elif blurs is not None and wfit < 5.0 and max(blurs) > BLUR_RATIO * min(blurs) and abs(blurs[0] - blurs[1]) > 0.2:
-            # a narrow band with one clean edge and one soft one: a step face beside the
-            # crevice (a V-groove's bevels, wide, legitimately differ; a gap's edges do not)
-            end.factors["band"] = 0.1
-            end.reason = (f"asymmetric seam band (edge blurs {blurs[0]:.2f} / {blurs[1]:.2f} px: a lap or tee joint's "
-                          "step face beside the crevice?): the band centre would be biased; set vision.joint for a lap or tee (butt: staggered plate ends)")
-        elif wfit > 2.0 * settings.max_seam_width_px + 1.0:
+        failed = _apply_refinement(end, ref, co, settings, grey_f)
+        if failed is not None:
+            return failed
+    _agreement_factors(end, co.initial, settings, grey)
+    end.confidence = float(np.prod(list(end.factors.values())))
+    return _inside_image(end, grey.shape)
+
+
+def _ewp_end(end: _End, grey_f, co: _Coarse, seam: _Seam, settings: VisionSettings, shape) -> _End:
+    """The EWP: the coarse step's corners refined to sub-pixel (single steps), no fine step."""
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, light=True)
+    if ref is None:
+        return _End(False, "EWP: sub-pixel fit failed", initial=co.initial)
+    end.swp, end.corners = ref.swp, ref.corners
+    end.pixel_swp = co.initial
+    end.factors = {"fit": ref.fit, "contrast": ref.contrast, "symmetry": ref.symmetry}
+    end.jog = float(ref.jog)
+    end.confidence = float(np.prod(list(end.factors.values())))
+    return _inside_image(end, shape)
+
+
+# ----------------------------------------------------------------------------------------
+# The fine step (paper 3.2): the pixel-level corners in the window
+
+
+def _window_edge_gap(edges, shape, co: _Coarse, win, settings: VisionSettings) -> float:
+    """The longest stretch (px) of the boundary and the seam edges, from each corner through the
+    window, that no edge pixel covers: the paper's "broken edges" test."""
+    h, w = shape
+    wx0, wy0, wx1, wy1 = win
+    ww, wh = settings.window_width, settings.window_height
+    gaps = []
+    mx0, my0 = max(0, wx0 - 8), max(0, wy0 - 8)
+    crop_e = edges[my0 : min(h, wy1 + 8), mx0 : min(w, wx1 + 8)]
+    dist = cv2.distanceTransform((crop_e == 0).astype(np.uint8), cv2.DIST_L2, 3)
+    for side in (-1, 1):
+        bc = co.bcurves[side]
+        sb, _ = bc.to_frame(co.corners[side][None])
+        sb = float(sb[0])
+        # boundary from the corner outwards (away from the seam), inside the window
+        outward = np.sign(float((bc.direction) @ co.nrm)) * side
+        samp = bc.sample(sb, sb + outward * (ww / 2), 0.5)
+        gaps.append(_edges.coverage_gap(dist, samp - [mx0, my0], 0.5, distance=True))
+        ec = co.edge_curves[side]
+        se, _ = ec.to_frame(co.corners[side][None])
+        se = float(se[0])
+        samp = ec.sample(se, se - (wh / 2), 0.5)
+        gaps.append(_edges.coverage_gap(dist, samp - [mx0, my0], 0.5, distance=True))
+    return max(gaps)
+
+
+def _nearest_corners(cxy, corners: dict, reach: float) -> dict:
+    """Per side, the candidate nearest to the coarse corner, if within ``reach``."""
+    out = {}
+    for side in (-1, 1):
+        if len(cxy):
+            d = np.linalg.norm(cxy - corners[side], axis=1)
+            i = int(np.argmin(d))
+            if d[i] <= reach:
+                out[side] = cxy[i]
+    return out
+
+
+def _grey_corners(grey, corners: dict, win, reach: float, seam: _Seam) -> np.ndarray:
+    """SUSAN corners in the window, on the part that can hold the two corners (they are looked
+    for within ``reach`` of the coarse ones; the mask radius and the 5x5 suppression need 6 px more)."""
+    wx0, wy0, wx1, wy1 = win
+    cc = np.stack([corners[-1], corners[1]])
+    gx0 = int(max(wx0, np.floor(cc[:, 0].min() - reach - 6)))
+    gy0 = int(max(wy0, np.floor(cc[:, 1].min() - reach - 6)))
+    gx1 = int(min(wx1, np.ceil(cc[:, 0].max() + reach + 7)))
+    gy1 = int(min(wy1, np.ceil(cc[:, 1].max() + reach + 7)))
+    if gx1 - gx0 < 8 or gy1 - gy0 < 8:
+        return np.zeros((0, 2))
+    contrast = max(8.0, 0.3 * seam.depth)
+    sc = _corners.susan_corners(grey[gy0:gy1, gx0:gx1], brightness_threshold=contrast)
+    return sc.xy + [gx0, gy0] if len(sc) else np.zeros((0, 2))
+
+
+def _chain_corners(chains: list, grey, win, settings: VisionSettings) -> np.ndarray:
+    """The convex triangle corners of the ordered edge chains in the window (the crop's chains,
+    cut to the window plus a margin so that triangles near the window's border have both arms)."""
+    wx0, wy0, wx1, wy1 = win
+    cand_xy = []
+    mg = settings.d_max + 2
+    for ch in chains:
+        inside = (ch[:, 0] >= wx0 - mg) & (ch[:, 0] < wx1 + mg) & (ch[:, 1] >= wy0 - mg) & (ch[:, 1] < wy1 + mg)
+        if inside.sum() < 2 * settings.d_min + 1:
+            continue
+        idx = np.flatnonzero(inside)
+        sub = ch[idx[0] : idx[-1] + 1]
+        oc = _edges.orient_chain(sub, grey)
+        cc = _corners.triangle_corners(oc, settings.d_min, settings.d_max, settings.alpha_max_deg)
+        if len(cc):
+            xy = cc.xy[cc.convex]
+            inw = (xy[:, 0] >= wx0) & (xy[:, 0] < wx1) & (xy[:, 1] >= wy0) & (xy[:, 1] < wy1)
+            cand_xy.append(xy[inw])
+    return np.concatenate(cand_xy) if cand_xy else np.zeros((0, 2))
+
+
+def _pixel_corners(grey, edges, co: _Coarse, win, seam: _Seam, settings: VisionSettings):
+    """The paper's branch: corners on the edge chains, or on the grey image (SUSAN) where the
+    edges near the SWP are broken or give no corner. Returns (side -> corner found, source)."""
+    gap = _window_edge_gap(edges, grey.shape, co, win, settings)
+    reach = max(3.0, co.hw + 2.5)
+    if gap <= settings.max_gap_px:
+        source = "edges"
+        found = _nearest_corners(_chain_corners(co.chains, grey, win, settings), co.corners, reach)
+        if len(found) < 2:
+            # the edges gave no corner where the seam meets the boundary: the recognised image
+            # lacks the information (paper's branch) - try the grey window
+            g_found = _nearest_corners(_grey_corners(grey, co.corners, win, reach, seam), co.corners, reach)
+            if len(g_found) > len(found):
+                found, source = g_found, "grey"
+    else:
+        source = "grey"
+        found = _nearest_corners(_grey_corners(grey, co.corners, win, reach, seam), co.corners, reach)
+    if len(found) == 2 and np.linalg.norm(found[-1] - found[1]) < 1e-9 and np.linalg.norm(co.corners[-1] - co.corners[1]) > 2:
+        found.pop(1)
+    return found, source
+
+
+# ----------------------------------------------------------------------------------------
+# The sub-pixel refinement's verdict: the SWP, the factors and the band's safety
+
+
+def _apply_refinement(end: _End, ref: _Refined, co: _Coarse, settings: VisionSettings, grey_f):
+    """The sub-pixel fits' SWP, corners and factors into ``end``; a failed _End for a lap or tee
+    whose geometry the fits refuse, else None."""
+    end.jog = float(ref.jog)
+    end.swp = _overlap_end(ref.corners, co.u) if _declared_butt(settings) and ref.jog > STEP_JOG_PX else ref.swp
+    end.corners = ref.corners
+    end.factors["fit"] = ref.fit
+    end.factors["contrast"] = ref.contrast
+    end.factors["symmetry"] = ref.symmetry
+    # the sub-pixel top-edge fits found the boundary on both sides: a coarse search that saw it
+    # on one side only (bench: every S-curve right view, errors <= 0.3 px) costs little
+    end.factors["boundary"] = (1.0 if len(co.boundary) == 2 else BOUNDARY_COARSE_ONE_SIDE) if ref.sides == 2 else 0.7
+    faint = ref.geo.faint_side
+    if faint is not None:
+        end.factors["faint_edge"] = _faint.FAINT_EDGE_ONE_VIEW
+        end.reason = ("one plate's top edge is too faint to measure a step against (the other's line is used "
+                      "for both): a stereo pair's other view must show the plates' edges meeting at the seam")
+    occ_side = {sd: _boundary_ends_at_plate(grey_f, ref.corners_plain[0 if sd < 0 else 1], ref.bdirs[sd], co.u) for sd in (-1, 1)}
+    occ = min(occ_side.values())
+    if faint is not None:  # a faint edge's walk measures the plate's texture
+        occ = occ_side[-faint]
+    joint = getattr(settings, "joint", "auto")
+    stepped = joint in ("lap", "tee")
+    if stepped:
+        lower = _stepped_end(end, ref, co, occ_side, joint, grey_f)
+        if isinstance(lower, _End):
+            return lower
+        occ = occ_side[lower]
+    end.factors["occlusion"] = occ
+    if occ < 0.5:
+        end.reason = "SWP occluded? the boundary edge runs on past the plate (an occluder's silhouette)"
+    _band_factor(end, ref, stepped, settings)
+    return None
+
+
+def _stepped_end(end: _End, ref: _Refined, co: _Coarse, occ_side: dict, joint: str, grey_f):
+    """A lap or tee joint (vision.joint): the SWP is where the crevice's centre line meets the
+    lower plate's (flange's) top edge, which runs on under the crevice; the other side's
+    "boundary" is the step's: the upper plate's end (displaced along the seam by the step's
+    height) or the web's end edge (which runs up the web). Returns the lower side, or a failed _End."""
+    geo = ref.geo
+    lower = _lower_plate_side(co.boundary, occ_side, ref.blurs, geo.q_side, joint, geo)
+    st = _stepped_swp(geo, lower, joint, grey_f)
+    if isinstance(st, str):
+        return _End(False, f"{joint} joint: {st}", initial=co.initial)
+    end.swp, end.corners, lower, shoulder_q = st
+    if joint == "lap":
+        end.factors["shoulder"] = shoulder_q
+    elif _tee_crisp_side(geo) == 0 and _brighter_side(geo) != lower:
+        # Neither side's top edge is clearly the flange's (both crisp), and the fit's
+        # choice is not the brighter side (the flange faces the cameras; the bench's web
+        # faces are darker on every view): the brighter side is taken, as doubtful as far
+        # as the two sides' lines meet the crevice apart (the web's end edge taken for
+        # the flange's moved guide-run SWPs 0.33-0.43 px along the seam, 1.6-2.6 mm).
+        alt = _stepped_swp(geo, -lower, joint, grey_f)
+        if not isinstance(alt, str):
+            d_alt = float(np.linalg.norm(alt[0] - end.swp))
+            end.swp, end.corners, lower = alt[0], alt[1], alt[2]
+            end.factors["flange"] = float(np.exp(-((d_alt / TEE_SIDE_SCALE_PX) ** 2)))
+            if end.factors["flange"] < 0.5:
+                end.reason = (f"tee joint: the flange's side is not clear, the two sides' top edges meet "
+                              f"the crevice {d_alt:.2f} px apart")
+    end.factors["fit"] = float(np.clip(np.sqrt(geo.q_band * geo.q_side[lower]) * 1.15, 0, 1))
+    # the crevice's edges against the noise (beside a tee's dark web face the band is
+    # shallow below its darker side, but each edge is a clear step) and the lower
+    # plate's top edge: the other side's "boundary" is not used
+    prof = geo.prof
+    edge_contrast = min(abs(prof.level_neg - prof.level_gap), abs(prof.level_pos - prof.level_gap))
+    end.factors["contrast"] = float(np.clip(min(edge_contrast * max(ref.wfit, 1.0), geo.conts[lower])
+                                            / (6 * geo.noise + 1e-3), 0, 1))
+    end.factors["symmetry"] = 1.0  # both corners lie on the one boundary line
+    end.factors["boundary"] = 1.0 if lower in co.boundary else 0.7
+    return lower
+
+
+def _band_factor(end: _End, ref: _Refined, stepped: bool, settings: VisionSettings) -> None:
+    """Safety: bands this model cannot locate without bias. A step at the seam (lap / tee: the
+    dark band is the crevice plus the step's face, its centre ~1 px off the crevice's) and a
+    band wider than the detector is tuned for are refused, not guessed."""
+    wfit, jog, blurs = ref.wfit, ref.jog, ref.blurs
+    end.factors["band"] = 1.0
+    if stepped:
+        if wfit > 2.0 * settings.max_seam_width_px + 1.0:
             end.factors["band"] = 0.05
             end.reason = f"seam band {wfit:.1f} px wide, wider than vision.max_seam_width_px"
+    elif jog > (BUTT_MAX_JOG_PX if _declared_butt(settings) else STEP_JOG_PX):
+        end.factors["band"] = 0.05
+        end.reason = (f"the plate edges step by {jog:.1f} px at the seam (a lap or tee joint's step face beside "
+                      "the crevice?): the band centre would be biased; set vision.joint for a lap or tee (butt: staggered plate ends)")
+    elif blurs is not None and wfit < 5.0 and max(blurs) > BLUR_RATIO * min(blurs) and abs(blurs[0] - blurs[1]) > 0.2:
+        # a narrow band with one clean edge and one soft one: a step face beside the
+        # crevice (a V-groove's bevels, wide, legitimately differ; a gap's edges do not)
+        end.factors["band"] = 0.1
+        end.reason = (f"asymmetric seam band (edge blurs {blurs[0]:.2f} / {blurs[1]:.2f} px: a lap or tee joint's "
+                      "step face beside the crevice?): the band centre would be biased; set vision.joint for a lap or tee (butt: staggered plate ends)")
+    elif wfit > 2.0 * settings.max_seam_width_px + 1.0:
+        end.factors["band"] = 0.05
+        end.reason = f"seam band {wfit:.1f} px wide, wider than vision.max_seam_width_px"
+
+
+def _agreement_factors(end: _End, initial, settings: VisionSettings, grey) -> None:
+    """The ``agree`` factor (the sub-pixel SWP near the pixel and the coarse ones) and the
+    ``saturation`` factor near the SWP."""
+    ww, wh = settings.window_width, settings.window_height
     d_fine = float(np.linalg.norm(end.swp - end.pixel_swp))
     d_coarse = float(np.linalg.norm(end.swp - initial))
     half_win = 0.5 * min(ww, wh)
     end.factors["agree"] = float(np.exp(-((d_fine / 5.0) ** 2)) * np.clip(1.2 - d_coarse / half_win, 0, 1))
-    # saturation near the SWP
     bx = _pixels_box(grey.shape, end.swp, 6)
     if bx is not None:
         patch = grey[bx[1] : bx[3], bx[0] : bx[2]]
         sat = float(np.mean(patch >= 250))
         end.factors["saturation"] = float(np.clip(1 - 4 * sat, 0, 1))
-    end.confidence = float(np.prod(list(end.factors.values())))
-    return _inside_image(end, grey.shape)
 
 
 def _inside_image(end: _End, shape) -> _End:
@@ -467,53 +602,31 @@ def _inside_image(end: _End, shape) -> _End:
                 initial=end.initial)
 
 
-def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = False):
-    """Sub-pixel seam band + top edge fits in a local frame at the initial SWP.
+# ----------------------------------------------------------------------------------------
+# The sub-pixel refinement: the seam band and the plates' top edges in a local frame
 
-    ``light`` (the EWP): single steps only (no side-wall model), to save time."""
-    nrm = np.array([-u[1], u[0]])
-    o = np.asarray(initial, np.float64)
-    # boundary in the local frame: sigma = beta0 + beta1 * tau (per side)
-    beta = {}
-    for side in (-1, 1):
-        bc = bcurves[side]
-        sb, _ = bc.to_frame(o[None])
-        pts = bc.point_at(np.array([float(sb[0]) - 6, float(sb[0]), float(sb[0]) + 6]))
-        sg, tu = _local(pts, o, u, nrm)
-        if tu.max() - tu.min() < 1e-6:  # np.ptp
-            return None
-        b1, b0 = np.polyfit(tu, sg, 1)
-        beta[side] = (float(b0), float(b1))
-    # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
-    half_box = 18 if light else 26
-    box = _pixels_box(grey_f.shape, o, half_box)
-    if box is None:
-        return None
-    x0, y0, x1, y1, xx, yy = box
-    vals = grey_f[y0:y1, x0:x1].ravel().astype(np.float64)
-    sg, tu = _local(np.stack([xx, yy], 1), o, u, nrm)
-    bside = np.where(tu < 0, -1, 1)
-    b_at = np.where(bside < 0, beta[-1][0] + beta[-1][1] * tu, beta[1][0] + beta[1][1] * tu)
-    # seam patch: inside the plates, before the boundary
-    half_t = hw + 6.0
-    ms = sg <= np.minimum(b_at, 0) - 2.5
-    ms &= (sg >= -20) & (np.abs(tu) <= half_t)
-    if ms.sum() < 40:
-        return None
-    prof = _fit.fit_seam_profile(sg[ms], tu[ms], vals[ms], width0=2 * hw, centre0=0.0, curvature=True)
-    if prof is None or not prof.converged:
-        return None
-    wfit = max(prof.width, 0.0)
-    edges_off = wfit / 2 + 2.0 * prof.blur + 0.5
-    def top_edges(sg, tu, vals, across: float, sides=(-1, 1)):
-        """The top edge line (sigma = c0 + c1 tau, step) of each of ``sides`` fitted over
-        ``across`` px beside the band, and for strip fits the plain fit's offset (``plain``)."""
+
+@dataclass
+class _TopEdgeFits:
+    """Fits the plates' top edge lines (sigma = c0 + c1 tau, a step) beside the seam band, in the
+    local frame at the initial SWP."""
+
+    beta: dict  # side -> (beta0, beta1): the coarse boundary, sigma = beta0 + beta1 * tau
+    prof: object  # the band's profile fit (_fit.fit_seam_profile)
+    edges_off: float  # the samples start this far (px) from the band's centre
+    light: bool  # the EWP: single steps only
+
+    def fit(self, sg, tu, vals, across: float, sides=(-1, 1)):
+        """The top edge line of each of ``sides`` fitted over ``across`` px beside the band, and
+        for strip fits the plain fit's offset (``plain``). Returns (res, plain): side -> (c0, c1,
+        step fit), side -> c0."""
+        beta, prof = self.beta, self.prof
         res, plain = {}, {}
         masks, deltas, masks_wide = {}, {}, {}
         for side in sides:
             b0, b1 = beta[side]
             rel = (tu - prof.centre(sg)) * side
-            m = (rel >= edges_off) & (rel <= edges_off + across) & (side * tu > 0)
+            m = (rel >= self.edges_off) & (rel <= self.edges_off + across) & (side * tu > 0)
             delta = sg - (b0 + b1 * tu)
             m &= delta >= -TOP_EDGE_IN_PX
             masks[side], deltas[side] = m & (delta <= TOP_EDGE_OUT_PX), delta
@@ -522,10 +635,10 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
             m, delta = masks[side], deltas[side]
             if m.sum() < 20:
                 continue
-            st = _fit.fit_step_edge(delta[m], tu[m], vals[m], b0=0.0, double=not light, noise=prof.rms)
+            st = _fit.fit_step_edge(delta[m], tu[m], vals[m], b0=0.0, double=not self.light, noise=prof.rms)
             if st is None:
                 continue
-            if not light and TOP_EDGE_STRIP_OUT_PX > TOP_EDGE_OUT_PX:
+            if not self.light and TOP_EDGE_STRIP_OUT_PX > TOP_EDGE_OUT_PX:
                 # A narrow strip beyond the top edge (the end wall seen by one camera, the
                 # plate's shadow on the table) recovering within a few px: a step fitted to the
                 # first TOP_EDGE_OUT_PX px of it is pulled along the strip, differently in the
@@ -540,17 +653,112 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
             res[side] = (beta[side][0] + st.b[0], beta[side][1] + st.b[1], st)
         return res, plain
 
-    res, plain = top_edges(sg, tu, vals, TOP_EDGE_ACROSS_PX)
-    if not res:
-        return None
+
+@dataclass
+class _BandGeometry:
+    """What a stepped joint's SWP is computed from (see :mod:`swpd.vision.stepped`): the band's
+    profile and the sides' top-edge fits in the local frame at the initial SWP (origin ``o``,
+    axes ``u`` along the seam outwards and ``nrm`` across)."""
+
+    prof: object  # the band's profile fit
+    res: dict  # side -> (c0, c1, step fit) of its top edge line
+    o: np.ndarray
+    u: np.ndarray
+    nrm: np.ndarray
+    q_band: float  # the band fit's plain quality
+    q_side: dict  # side -> its top-edge fit's plain quality
+    two_sides: bool  # both sides' lines fitted (not one side's used for both)
+    sg: np.ndarray  # the band patch's samples: sigma, tau, grey value
+    tu: np.ndarray
+    vals: np.ndarray
+    noise: float  # the patch's noise sigma
+    conts: dict  # side -> its top edge's contrast
+    faint_side: int | None  # the side whose faint line was replaced by the other's
+    #: a lap's lower plate's top edge fitted over LAP_TOP_EDGE_ACROSS_PX: side -> (c0, c1, fit)
+    lap_edge: Callable[[int], tuple] | None = None
+
+
+@dataclass
+class _Refined:
+    """The sub-pixel refinement's result at one seam end."""
+
+    swp: np.ndarray
+    corners: list  # [corner -1, corner +1]
+    fit: float  # the ``fit`` factor
+    contrast: float  # the ``contrast`` factor
+    symmetry: float  # the ``symmetry`` factor
+    sides: int  # 2 when both sides' top edges were fitted, else 1
+    bdirs: dict  # side -> the boundary's direction away from the seam
+    jog: float  # offset (px) of the two plates' top edges at the seam (see STEP_JOG_PX)
+    wfit: float  # the band's fitted width (px)
+    blurs: tuple | None  # the band's two edge blurs (narrow bands only)
+    corners_plain: list  # the corners from the plain (not strip) top-edge fits
+    geo: _BandGeometry
+
+
+@dataclass
+class _BandPatch:
+    """The pixels near the initial SWP in its local frame and the seam band's profile fit."""
+
+    sg: np.ndarray  # every pixel's sigma (along the seam), tau (across), grey value
+    tu: np.ndarray
+    vals: np.ndarray
+    ms: np.ndarray  # the seam band's pixels: inside the plates, before the boundary
+    prof: object
+
+
+@dataclass
+class _FitQualities:
+    fit: float
+    contrast: float
+    symmetry: float
+    q_band: float
+    q_side: dict
+    conts: dict
+    noise: float
+
+
+def _boundary_lines(bcurves: dict, o, u, nrm):
+    """Each side's boundary as a line in the local frame, sigma = beta0 + beta1 * tau; None when
+    a boundary runs along the seam."""
+    beta = {}
     for side in (-1, 1):
-        if side not in res:
-            res[side] = res[-side]
-    # a faint side's line is pulled off by the plate's texture: the clear side's is used for both
-    # (auto mode only: a declared butt accepts a stagger, a lap or tee needs both lines)
-    faint = None if light or getattr(settings, "joint", "auto") != "auto" else _faint.faint_side(res, STEP_JOG_PX)
-    if faint is not None:
-        res[faint] = res[-faint]
+        bc = bcurves[side]
+        sb, _ = bc.to_frame(o[None])
+        pts = bc.point_at(np.array([float(sb[0]) - 6, float(sb[0]), float(sb[0]) + 6]))
+        sg, tu = _local(pts, o, u, nrm)
+        if tu.max() - tu.min() < 1e-6:  # np.ptp
+            return None
+        b1, b0 = np.polyfit(tu, sg, 1)
+        beta[side] = (float(b0), float(b1))
+    return beta
+
+
+def _band_patch(grey_f, o, u, nrm, hw: float, beta: dict, half_box: int):
+    """The patch around ``o`` and the seam band's profile fitted inside the plates, before the
+    boundary; None when too few pixels or the fit fails."""
+    box = _pixels_box(grey_f.shape, o, half_box)
+    if box is None:
+        return None
+    x0, y0, x1, y1, xx, yy = box
+    vals = grey_f[y0:y1, x0:x1].ravel().astype(np.float64)
+    sg, tu = _local(np.stack([xx, yy], 1), o, u, nrm)
+    bside = np.where(tu < 0, -1, 1)
+    b_at = np.where(bside < 0, beta[-1][0] + beta[-1][1] * tu, beta[1][0] + beta[1][1] * tu)
+    half_t = hw + 6.0
+    ms = sg <= np.minimum(b_at, 0) - 2.5
+    ms &= (sg >= -20) & (np.abs(tu) <= half_t)
+    if ms.sum() < 40:
+        return None
+    prof = _fit.fit_seam_profile(sg[ms], tu[ms], vals[ms], width0=2 * hw, centre0=0.0, curvature=True)
+    if prof is None or not prof.converged:
+        return None
+    return _BandPatch(sg, tu, vals, ms, prof)
+
+
+def _local_corners(res: dict, prof, wfit: float, hw: float):
+    """Per side, (sigma, tau) where the band's edge meets that side's top edge line; None when a
+    corner is not finite or not near the initial SWP."""
     corners_loc = {}
     for side in (-1, 1):
         c0, c1, _ = res[side]
@@ -559,20 +767,19 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
             tau = prof.centre(sig) + side * wfit / 2
             sig = c0 + c1 * tau
         corners_loc[side] = (sig, tau)
-    for side in (-1, 1):  # a corner must come out finite and near the initial SWP
+    for side in (-1, 1):
         sg_c, tu_c = corners_loc[side]
         if not (math.isfinite(sg_c) and math.isfinite(tu_c)) or abs(sg_c) > 12 or abs(tu_c) > hw + 12:
             return None
-    cw = {s: o + corners_loc[s][0] * u + corners_loc[s][1] * nrm for s in (-1, 1)}
-    # The occlusion test (its walk samples whole pixels, tuned on the plain fits) starts from
-    # the plain fit's corners: a strip fit moves a corner by ~0.1 px only
-    cw_plain = {s: cw[s] + (plain[s] - res[s][0]) * u if s in plain else cw[s] for s in (-1, 1)}
-    swp = 0.5 * (cw[-1] + cw[1])
-    # quality factors
+    return corners_loc
+
+
+def _fit_qualities(prof, res: dict, vals, wfit: float, corners_loc: dict) -> _FitQualities:
+    """The ``fit``, ``contrast`` and ``symmetry`` factors. q, q_side: the fits' plain qualities
+    (residual over contrast), which also decide a stepped joint's lower side; the fit factor
+    counts only the residual the image noise does not explain."""
     seam_contrast = max(min(prof.level_neg, prof.level_pos) - prof.level_gap, 1e-3)
     noise = _noise_sigma_patch(vals)
-    # q, q_side: the fits' plain qualities (residual over contrast), which also decide a stepped
-    # joint's lower side; the fit factor counts only the residual the image noise does not explain
     q = [_conf.fit_quality(prof.rms, seam_contrast, _conf.SEAM_FIT_SCALE)]
     q_noise = [_conf.fit_quality(prof.rms, seam_contrast, _conf.SEAM_FIT_SCALE, noise)]
     conts = []
@@ -588,6 +795,58 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     contrast_q = float(min(max(min(seam_contrast * max(wfit, 1.0), min(conts)) / (6 * noise + 1e-3), 0), 1))  # np.clip's value
     dt = corners_loc[1][1] - corners_loc[-1][1]
     sym_q = float(np.exp(-(((dt - wfit) / 1.5) ** 2)))
+    return _FitQualities(fit_q, contrast_q, sym_q, float(q[0]), q_side, {-1: conts[0], 1: conts[1]}, noise)
+
+
+def _lap_edge(grey_f, o, u, nrm, half_box: int, edges: _TopEdgeFits, res: dict, side: int):
+    """A lap's lower plate's top edge line fitted over LAP_TOP_EDGE_ACROSS_PX (the usual fit's
+    line where the larger patch leaves the image)."""
+    box2 = _pixels_box(grey_f.shape, o, half_box + LAP_TOP_EDGE_ACROSS_PX - TOP_EDGE_ACROSS_PX)
+    if box2 is None:
+        return res[side]
+    bx0, by0, bx1, by1, bxx, byy = box2
+    sg2, tu2 = _local(np.stack([bxx, byy], 1), o, u, nrm)
+    vals2 = grey_f[by0:by1, bx0:bx1].ravel().astype(np.float64)
+    return edges.fit(sg2, tu2, vals2, LAP_TOP_EDGE_ACROSS_PX, (side,))[0].get(side, res[side])
+
+
+def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = False) -> _Refined | None:
+    """Sub-pixel seam band + top edge fits in a local frame at the initial SWP.
+
+    ``light`` (the EWP): single steps only (no side-wall model), to save time."""
+    nrm = np.array([-u[1], u[0]])
+    o = np.asarray(initial, np.float64)
+    beta = _boundary_lines(bcurves, o, u, nrm)
+    if beta is None:
+        return None
+    # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
+    half_box = 18 if light else 26
+    patch = _band_patch(grey_f, o, u, nrm, hw, beta, half_box)
+    if patch is None:
+        return None
+    prof, ms = patch.prof, patch.ms
+    wfit = max(prof.width, 0.0)
+    edges = _TopEdgeFits(beta, prof, wfit / 2 + 2.0 * prof.blur + 0.5, light)
+    res, plain = edges.fit(patch.sg, patch.tu, patch.vals, TOP_EDGE_ACROSS_PX)
+    if not res:
+        return None
+    for side in (-1, 1):
+        if side not in res:
+            res[side] = res[-side]
+    # a faint side's line is pulled off by the plate's texture: the clear side's is used for both
+    # (auto mode only: a declared butt accepts a stagger, a lap or tee needs both lines)
+    faint = None if light or getattr(settings, "joint", "auto") != "auto" else _faint.faint_side(res, STEP_JOG_PX)
+    if faint is not None:
+        res[faint] = res[-faint]
+    corners_loc = _local_corners(res, prof, wfit, hw)
+    if corners_loc is None:
+        return None
+    cw = {s: o + corners_loc[s][0] * u + corners_loc[s][1] * nrm for s in (-1, 1)}
+    # The occlusion test (its walk samples whole pixels, tuned on the plain fits) starts from
+    # the plain fit's corners: a strip fit moves a corner by ~0.1 px only
+    cw_plain = {s: cw[s] + (plain[s] - res[s][0]) * u if s in plain else cw[s] for s in (-1, 1)}
+    swp = 0.5 * (cw[-1] + cw[1])
+    qual = _fit_qualities(prof, res, patch.vals, wfit, corners_loc)
     bdirs = {}
     for side in (-1, 1):
         d = res[side][1] * u + nrm
@@ -597,28 +856,18 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     # above the lower plate: its top edge is displaced along the seam by the step's height.
     two_sides = len(set(id(v) for v in res.values())) == 2
     jog = float(abs(res[1][0] - res[-1][0])) if two_sides else 0.0
+    sg, tu, vals = patch.sg[ms], patch.tu[ms], patch.vals[ms]
     # (only narrow bands are judged by their edge blurs: see the ``band`` factor)
-    blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg[ms], tu[ms], vals[ms], prof)
-    # what a stepped joint's SWP is computed from (see _stepped_swp)
-    geo = dict(prof=prof, res=res, o=o, u=u, nrm=nrm, q_band=float(q[0]), q_side=q_side, two_sides=two_sides,
-               sg=sg[ms], tu=tu[ms], vals=vals[ms], noise=noise, conts={-1: conts[0], 1: conts[1]}, faint_side=faint)
+    blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg, tu, vals, prof)
+    geo = _BandGeometry(prof, res, o, u, nrm, qual.q_band, qual.q_side, two_sides, sg, tu, vals, qual.noise, qual.conts, faint)
     if not light and getattr(settings, "joint", "auto") == "lap":
         # A lap's SWP is where the lower plate's top edge line alone meets the crevice: that
         # line comes from a longer stretch of the edge (LAP_TOP_EDGE_ACROSS_PX), everything
         # else (the sides' fits and qualities, which side is the lower plate) from the usual
         # one. Fitted for the lower side only, once _stepped_swp knows it.
-        def lap_edge(side: int):
-            box2 = _pixels_box(grey_f.shape, o, half_box + LAP_TOP_EDGE_ACROSS_PX - TOP_EDGE_ACROSS_PX)
-            if box2 is None:
-                return res[side]
-            bx0, by0, bx1, by1, bxx, byy = box2
-            sg2, tu2 = _local(np.stack([bxx, byy], 1), o, u, nrm)
-            vals2 = grey_f[by0:by1, bx0:bx1].ravel().astype(np.float64)
-            return top_edges(sg2, tu2, vals2, LAP_TOP_EDGE_ACROSS_PX, (side,))[0].get(side, res[side])
-
-        geo["lap_edge"] = lap_edge
-    return (swp, [cw[-1], cw[1]], fit_q, contrast_q, sym_q, (2 if two_sides else 1), bdirs, jog, wfit, blurs,
-            [cw_plain[-1], cw_plain[1]], geo)
+        geo.lap_edge = functools.partial(_lap_edge, grey_f, o, u, nrm, half_box, edges, res)
+    return _Refined(swp, [cw[-1], cw[1]], qual.fit, qual.contrast, qual.symmetry, (2 if two_sides else 1), bdirs, jog, wfit,
+                    blurs, [cw_plain[-1], cw_plain[1]], geo)
 
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:

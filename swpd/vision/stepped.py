@@ -5,12 +5,18 @@ See :mod:`swpd.vision.swp`'s docstring ("Lap and tee joints").
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import fit as _fit
 from .frames import _local, _pixels_box
 
-def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint: str, geo: dict | None = None) -> int:
+if TYPE_CHECKING:
+    from .end import _BandGeometry
+
+
+def _lower_plate_side(boundary: dict, occ_side: dict, blurs, q_side: dict, joint: str, geo: _BandGeometry | None = None) -> int:
     """Which side of a lap / tee seam (-1 / +1 in the local frame) the lower plate (flange) is on.
 
     Lap: the side of the sharper band edge - the upper plate's face beside the crevice makes
@@ -45,15 +51,15 @@ LOWER_CRISP_RATIO = 1.8
 TEE_SIDE_SCALE_PX = 0.4
 
 
-def _brighter_side(geo: dict) -> int:
+def _brighter_side(geo: _BandGeometry) -> int:
     """The side (-1 / +1) of the seam whose plate level (the band model's) is the brighter."""
-    return -1 if geo["prof"].level_neg > geo["prof"].level_pos else 1
+    return -1 if geo.prof.level_neg > geo.prof.level_pos else 1
 
 
-def _tee_crisp_side(geo: dict) -> int:
+def _tee_crisp_side(geo: _BandGeometry) -> int:
     """The side (-1 / +1) of a tee whose top edge alone is a crisp step (the flange's), else 0."""
-    crisp_limit = LOWER_CRISP_RATIO * max(geo["prof"].blur, 0.5)
-    crisp = [sd for sd in (-1, 1) if geo["res"][sd][2].blur <= crisp_limit]
+    crisp_limit = LOWER_CRISP_RATIO * max(geo.prof.blur, 0.5)
+    crisp = [sd for sd in (-1, 1) if geo.res[sd][2].blur <= crisp_limit]
     return crisp[0] if len(crisp) == 1 else 0
 #: Edge-blur ratio that tells a step face's side (the softer band edge) from the flange's (tee)
 LOWER_BLUR_RATIO = 1.25
@@ -61,7 +67,7 @@ LOWER_BLUR_RATIO = 1.25
 LOWER_BLUR_MIN_PX = 0.03
 
 
-def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
+def _stepped_swp(geo: _BandGeometry, lower: int, joint: str, grey: np.ndarray):
     """The SWP of a lap or tee seam: the crevice's centre line meets the lower plate's top edge.
 
     Tee: the web's face is wide (~20 px): the band model's two edges are the crevice's own, and
@@ -76,7 +82,7 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
     tee's web), a tee without one.
     Returns (swp, [corner, corner], lower side, shoulder quality), or a reason (str).
     """
-    prof, res, o, u, nrm = geo["prof"], geo["res"], geo["o"], geo["u"], geo["nrm"]
+    prof, res, o, u, nrm = geo.prof, geo.res, geo.o, geo.u, geo.nrm
     centre, half, quality = prof.centre, max(prof.width, 0.0) / 2, 1.0
     web_face = _web_face_beside(grey, geo, lower)
     if joint == "lap":
@@ -100,7 +106,7 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
         quality = float(np.clip(sh.crevice_width / max(sh.blur, 0.3), 0.1, 1.0))
         if sh.face_width >= SHOULDER_MAX_FACE_PX - 1e-3:
             quality = min(quality, 0.3)
-        lower_edge = geo["lap_edge"](lower) if "lap_edge" in geo else res[lower]
+        lower_edge = geo.lap_edge(lower) if geo.lap_edge is not None else res[lower]
     else:
         if not web_face:
             return "no wide web face beside the crevice (is the workpiece a tee joint?)"
@@ -121,7 +127,7 @@ def _stepped_swp(geo: dict, lower: int, joint: str, grey: np.ndarray):
     return swp, corners, lower, quality
 
 
-def _web_face_beside(grey: np.ndarray, geo: dict, lower: int) -> bool:
+def _web_face_beside(grey: np.ndarray, geo: _BandGeometry, lower: int) -> bool:
     """A tee's signature: on both sides of the crevice a wide surface of its own level - the
     flange, and away from it the web's face - the two levels clearly different, each level over
     WEB_FACE_MIN_PX.
@@ -129,7 +135,7 @@ def _web_face_beside(grey: np.ndarray, geo: dict, lower: int) -> bool:
     A lap's upper plate face is 1-2 px wide, a V-groove's bevels a few px, a butt joint's other
     side is a plate like the first: vision.joint tee on such a workpiece is refused.
     """
-    prof, res, o, u, nrm = geo["prof"], geo["res"], geo["o"], geo["u"], geo["nrm"]
+    prof, res, o, u, nrm = geo.prof, geo.res, geo.o, geo.u, geo.nrm
     b_end = float(res[lower][0])
     ss = np.arange(b_end - 24.0, b_end - 4.0, 1.0)
     dist = np.arange(2.0, WEB_FACE_MIN_PX + 2.5, 1.0)
