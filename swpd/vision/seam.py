@@ -143,11 +143,21 @@ SECOND_PASS_DEPTH_MAD = 4.0
 SECOND_PASS_SE_PX = 7
 
 
-def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_mad: float,
-                  rank: int = 0) -> tuple[_Seam | None, str]:
-    """One pass of :func:`_find_seam` on the image reduced by ``scale`` (2: pyrDown, 1: as is).
+@dataclass
+class _RidgeMap:
+    """The black-hat ridge map of one pass and its noise level."""
 
-    ``rank``: the candidate line of that rank (0: the best) is the seam (:mod:`.seam_retry`)."""
+    half: np.ndarray  # the image it was made from (pyrDown'd in the first pass)
+    ridge: np.ndarray
+    med: float  # the map's median and MAD (sampled every 4th pixel)
+    mad: float
+    thr: float  # the dark-line threshold
+    rmax: float
+
+
+def _ridge_map(grey: np.ndarray, settings: VisionSettings, scale: int) -> _RidgeMap:
+    """The ridge map (dark lines up to ~max_seam_width_px wide; thin lines only in the second
+    pass) and its threshold against its own noise."""
     # The ridge map runs at half resolution (pyrDown) in the first pass: the seam only has to be
     # found and followed to ~1 px here; the fine step works on the full image.
     half = cv2.pyrDown(grey) if scale == 2 else grey
@@ -167,18 +177,32 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     # (the thin-line pass keeps faint lines: one very dark line elsewhere - a web's shadow -
     # must not raise the threshold above a tee's crevice)
     thr = max(med + 5.0, med + 3.0 * mad, (0.3 if scale == 2 else 0.0) * rmax)
-    if rmax < 8.0:
-        return None, "no seam: no dark line in the image"
+    return _RidgeMap(half, ridge, med, mad, thr, rmax)
+
+
+@dataclass
+class _CoherentPixels:
+    """The ridge map's pixels above the threshold, and which of them lie on a coherent line."""
+
+    mx: np.ndarray  # every pixel above the threshold (ridge-map coordinates)
+    my: np.ndarray
+    coherent: np.ndarray  # those where the structure tensor is coherent
+    a_: np.ndarray  # the structure tensor (gx gx, gy gy, gx gy) at every pixel
+    b_: np.ndarray
+    c_: np.ndarray
+    mask: np.ndarray  # the coherent pixels as a mask
+
+
+def _coherent_pixels(ridge: np.ndarray, thr: float) -> _CoherentPixels | None:
+    """Cut the dark-line network at junctions and sharp bends, where the ridge's structure
+    tensor is not coherent: a side wall band or a contact shadow that touches the seam at its
+    end (an L or T) then becomes a component of its own. None when nothing is above ``thr``."""
     mask_all = cv2.threshold(ridge, thr, 1, cv2.THRESH_BINARY)[1]  # = (ridge > thr).astype(np.uint8) (uint8 ridge)
-    # Cut the dark-line network at junctions and sharp bends, where the ridge's structure
-    # tensor is not coherent: a side wall band or a contact shadow that touches the seam at
-    # its end (an L or T) then becomes a component of its own.
     nz = cv2.findNonZero(mask_all)
     if nz is None:
-        return None, "no seam: no dark line in the image"
+        return None
     nz = nz.reshape(-1, 2)
     mx, my = nz[:, 0].astype(np.intp), nz[:, 1].astype(np.intp)
-    mx_px, my_px = mx, my  # (mx, my are reused for the components' centroids below)
     # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only
     # (flat indices, np.take: the same values as 2-D fancy indexing, half the time)
     hh, ww = ridge.shape
@@ -191,11 +215,40 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     coherent = np.sqrt((a_ - b_) ** 2 + 4 * c_ * c_) > 0.45 * (a_ + b_ + 1e-6)
     mask = np.zeros_like(mask_all)
     mask[my[coherent], mx[coherent]] = 1
+    return _CoherentPixels(mx, my, coherent, a_, b_, c_, mask)
+
+
+@dataclass
+class _Components:
+    """The coherent pixels' connected components and their shape moments (full resolution)."""
+
+    n: int
+    labels: np.ndarray
+    stats: np.ndarray
+    lab: np.ndarray  # each coherent pixel's component
+    wv: np.ndarray  # each coherent pixel's ridge depth
+    xs: np.ndarray  # each coherent pixel's full-resolution coordinates
+    ys: np.ndarray
+    area: np.ndarray  # per component: area, summed depth, pixel count (>= 1)
+    sw: np.ndarray
+    a: np.ndarray
+    mx: np.ndarray  # per component: centroid and covariance
+    my: np.ndarray
+    cxx: np.ndarray
+    cyy: np.ndarray
+    cxy: np.ndarray
+    l1: np.ndarray  # the covariance's larger eigenvalue
+    length: np.ndarray
+    width: np.ndarray
+
+
+def _components(ridge: np.ndarray, pix: _CoherentPixels, scale: int) -> _Components | None:
+    """The components of the coherent mask with their moments; None when there are none."""
     # BBDT: the same components, ~2x faster than the default algorithm on this mask
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(pix.mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
     if n <= 1:
-        return None, "no seam: no dark line in the image"
-    ys, xs = my[coherent], mx[coherent]
+        return None
+    ys, xs = pix.my[pix.coherent], pix.mx[pix.coherent]
     lab = labels[ys, xs]
     wv = ridge[ys, xs].astype(np.float64)
     xs = xs.astype(np.float64) * scale  # full-resolution pixel coordinates
@@ -217,44 +270,52 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     length = np.sqrt(12 * np.maximum(l1, 0))
     extent = np.sqrt(12 * np.maximum(tr, 0))
     width = area / np.maximum(extent, 1)
+    return _Components(n, labels, stats, lab, wv, xs, ys, area, sw, a, mx, my, cxx, cyy, cxy, l1, length, width)
+
+
+def _component_scores(c: _Components, rm: _RidgeMap, grey: np.ndarray, settings: VisionSettings, scale: int,
+                      depth_mad: float, rank: int) -> np.ndarray:
+    """Each component's score as the seam: integrated depth along the line, zero for what is not
+    a long, thin, clearly dark line inside the workpiece."""
+    max_w = float(settings.max_seam_width_px)
     # integrated depth along the line (not over its area): a thin seam beats a wider dark band
     # such as a plate's side wall seen edge-on
-    score = sw / np.maximum(width, 1.0) * np.clip(length / np.maximum(width, 1) / 8.0, 0, 1)
+    score = c.sw / np.maximum(c.width, 1.0) * np.clip(c.length / np.maximum(c.width, 1) / 8.0, 0, 1)
     score[0] = 0
-    mean_ridge = sw / a
+    mean_ridge = c.sw / c.a
     # a seam is long, thin and clearly darker than what noise and texture make of the map
-    score[(area < 40) | (length < 24) | (width > 3 * max_w) | (length < 5 * width)] = 0
-    score[mean_ridge < med + depth_mad * mad] = 0
+    score[(c.area < 40) | (c.length < 24) | (c.width > 3 * max_w) | (c.length < 5 * c.width)] = 0
+    score[mean_ridge < rm.med + depth_mad * rm.mad] = 0
     # a line that runs out of the frame at both ends has no end to find (a fixture slot, a
     # streak of table texture; they outscored the seam between dark plates on bright slotted
     # tables in the outside rendered pairs)
-    score[_runs_out_at_both_ends(lab, xs, ys, mx, my, cxx, cyy, cxy, grey.shape, score > 0)] = 0
+    score[_runs_out_at_both_ends(c.lab, c.xs, c.ys, c.mx, c.my, c.cxx, c.cyy, c.cxy, grey.shape, score > 0)] = 0
     # one of a periodic row of parallel lines (a slotted table's slots; :mod:`.clutter`) is never the seam
-    line_like = (area >= 40) & (length >= 24) & (width <= 3 * max_w) & (length >= 5 * width)
+    line_like = (c.area >= 40) & (c.length >= 24) & (c.width <= 3 * max_w) & (c.length >= 5 * c.width)
     line_like[0] = False
-    lines = _clutter.LineComponent(mx, my, 0.5 * np.arctan2(2 * cxy, cxx - cyy), width, line_like)
+    lines = _clutter.LineComponent(c.mx, c.my, 0.5 * np.arctan2(2 * c.cxy, c.cxx - c.cyy), c.width, line_like)
     _clutter.drop_periodic(lines, score, 5 if not rank else RETRY_POOL)   # (every line the ranking weighs)
-    # A seam runs inside the workpiece: bright plate on both sides. A plate's side wall seen
-    # edge-on is also a thin dark line, but with the (darker) table on one side. Weigh the best
-    # few candidates by the darker of their two sides.
     if scale == 1:
         # The thin-line pass also sees the plates' end walls edge-on (a thin dark line between a
         # plate and the table, ending at the seam in a T): a seam runs *inside* the workpiece's
         # outline, an end wall on it. Candidates are weighed by their share of points well
         # inside the convex hull of the bright (plate) area.
-        inside = _inside_workpiece(grey, xs, ys)
+        inside = _inside_workpiece(grey, c.xs, c.ys)
         if inside is not None:
-            share = np.bincount(lab, weights=inside, minlength=n) / a
+            share = np.bincount(c.lab, weights=inside, minlength=c.n) / c.a
             score *= np.clip((share - 0.5) / 0.4, 0, 1)
-    top = np.argsort(-score)[: 5 if not rank else RETRY_POOL]
-    top = top[score[top] > 0]
-    if len(top) == 0:
-        return None, "no seam: no long thin dark line in the image"
+    return score
+
+
+def _weigh_by_plate_sides(c: _Components, score: np.ndarray, top: np.ndarray, half: np.ndarray, scale: int) -> None:
+    """A seam runs inside the workpiece: bright plate on both sides. A plate's side wall seen
+    edge-on is also a thin dark line, but with the (darker) table on one side. The best few
+    candidates' scores are weighed by the darker of their two sides."""
     hh2, ww2 = half.shape
     for lb in top:
-        m = lab == lb
-        px, py = xs[m] / scale, ys[m] / scale  # ridge-map coordinates
-        ev_u = np.array([cxx[lb] - l1[lb], cxy[lb]])  # normal of the main axis if abs(cxy[lb]) > 1e-9 else (np.array([0.0, 1.0]) if cxx[lb] >= cyy[lb] else np.array([1.0, 0.0]))
+        m = c.lab == lb
+        px, py = c.xs[m] / scale, c.ys[m] / scale  # ridge-map coordinates
+        ev_u = np.array([c.cxx[lb] - c.l1[lb], c.cxy[lb]])  # normal of the main axis if abs(cxy[lb]) > 1e-9 else (np.array([0.0, 1.0]) if cxx[lb] >= cyy[lb] else np.array([1.0, 0.0]))
         nv = ev_u / max(np.linalg.norm(ev_u), 1e-9)
         side_levels = []
         for sgn in (-1, 1):
@@ -262,19 +323,18 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
             qy = np.clip(np.round(py + sgn * 8 / scale * nv[1]), 0, hh2 - 1).astype(int)
             side_levels.append(float(_fit.fast_median(half[qy, qx])))
         score[lb] *= (min(side_levels) / 255.0) ** 2
-    best = int(top[np.argmax(score[top])])
-    if rank:
-        ranked = top[np.argsort(-score[top], kind="stable")]
-        best = int(ranked[rank]) if rank < len(ranked) else 0
-    if score[best] <= 0:
-        return None, "no seam: no long thin dark line in the image"
-    sel = lab == best
-    ang2_all = np.arctan2(2 * c_[coherent], a_[coherent] - b_[coherent])  # doubled normal angle
-    sel = _seam_part_at_bend(sel, xs / scale, ys / scale, ang2_all, wv, half, scale)
+
+
+def _seam_pixels(c: _Components, pix: _CoherentPixels, best: int, half: np.ndarray, scale: int):
+    """The seam component's points and weights: its part at a bend (:func:`_seam_part_at_bend`),
+    without the pixels whose ridge runs across its dominant direction."""
+    sel = c.lab == best
+    ang2_all = np.arctan2(2 * pix.c_[pix.coherent], pix.a_[pix.coherent] - pix.b_[pix.coherent])  # doubled normal angle
+    sel = _seam_part_at_bend(sel, c.xs / scale, c.ys / scale, ang2_all, c.wv, half, scale)
     # Drop pixels whose ridge runs across the component's dominant direction: a side-wall band
     # or shadow joined to the seam in an L or T (the junction cut above can miss a faint one).
     ang2 = ang2_all[sel]
-    wsel = wv[sel]
+    wsel = c.wv[sel]
     dom = np.arctan2((wsel * np.sin(ang2)).sum(), (wsel * np.cos(ang2)).sum())
     dev = np.abs(np.angle(np.exp(1j * (ang2 - dom)))) / 2
     along = dev < np.radians(50)
@@ -282,25 +342,36 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
         idx = np.flatnonzero(sel)
         sel = np.zeros_like(sel)
         sel[idx[along]] = True
-    pts = np.stack([xs[sel], ys[sel]], axis=1)
-    wts = wv[sel]
-    # closed seam: the component encloses a large hole
-    x0, y0, bw, bh = (int(v) for v in stats[best, :4])
-    comp = (labels[y0 : y0 + bh, x0 : x0 + bw] == best).astype(np.uint8)
+    return np.stack([c.xs[sel], c.ys[sel]], axis=1), c.wv[sel]
+
+
+def _encloses_hole(c: _Components, best: int) -> bool:
+    """A closed seam: the component encloses a large hole."""
+    x0, y0, bw, bh = (int(v) for v in c.stats[best, :4])
+    comp = (c.labels[y0 : y0 + bh, x0 : x0 + bw] == best).astype(np.uint8)
     comp = cv2.morphologyEx(cv2.copyMakeBorder(comp, 2, 2, 2, 2, cv2.BORDER_CONSTANT, value=0), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     cnts, hier = cv2.findContours(comp, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
     closed = False
     if hier is not None:
-        for i, c in enumerate(cnts):
-            if hier[0][i][3] != -1 and cv2.contourArea(c) > 0.15 * bw * bh:
+        for i, cnt in enumerate(cnts):
+            if hier[0][i][3] != -1 and cv2.contourArea(cnt) > 0.15 * bw * bh:
                 closed = True
-    depth = float(_fit.fast_quantile(wts, 90))
-    if closed:
-        ell = cv2.fitEllipse(pts.astype(np.float32))
-        (ex, ey), (ea, eb), _ = ell
-        curve = _fit.Curve(np.array([ex, ey]), np.array([1.0, 0.0]), np.array([0.0]), (0.0, 0.0), 0.0, len(pts), np.ones(len(pts), bool))
-        hw = float(np.clip(scale * scale * len(pts) / max(np.pi * (ea + eb) / 2, 1) / 2 - scale / 2, 0.5, max_w))
-        return _Seam(curve, pts, wts, hw, True, depth, 0.0, 0.0, ell), ""
+    return closed
+
+
+def _closed_seam(pts: np.ndarray, wts: np.ndarray, depth: float, scale: int, max_w: float) -> _Seam:
+    """A closed seam, fitted with an ellipse."""
+    ell = cv2.fitEllipse(pts.astype(np.float32))
+    (ex, ey), (ea, eb), _ = ell
+    curve = _fit.Curve(np.array([ex, ey]), np.array([1.0, 0.0]), np.array([0.0]), (0.0, 0.0), 0.0, len(pts), np.ones(len(pts), bool))
+    hw = float(np.clip(scale * scale * len(pts) / max(np.pi * (ea + eb) / 2, 1) / 2 - scale / 2, 0.5, max_w))
+    return _Seam(curve, pts, wts, hw, True, depth, 0.0, 0.0, ell)
+
+
+def _open_seam(pts: np.ndarray, wts: np.ndarray, depth: float, ridge: np.ndarray, pix: _CoherentPixels,
+               settings: VisionSettings, scale: int) -> tuple[_Seam | None, str]:
+    """An open seam, fitted with the paper's polynomial (eq. 1), its ends at the points' extremes."""
+    max_w = float(settings.max_seam_width_px)
     curve = _fit.fit_curve(pts, degree=settings.poly_degree, weights=wts, reject=3.0, min_tol_px=2.0)
     if curve is None:
         return None, "no seam: the dark line cannot be fitted"
@@ -312,6 +383,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     # does: a tee's faint crevice breaks into pieces, the longest of which may stop short of the
     # plate's end (bench: 12-60 px short on 2 of 48 views).
     if scale == 1:
+        mx_px, my_px = pix.mx, pix.my
         on_mask = np.stack([mx_px, my_px], axis=1).astype(np.float64)
         s_lo = _extend_end(curve, s_lo, on_mask, -1)
         s_hi = _extend_end(curve, s_hi, on_mask, +1)
@@ -326,6 +398,39 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     # half-resolution mask pixels each stand for 4; the pyrDown blur widens the mask ~2 px
     hw = float(scale * scale * curve.inliers.sum() / length_px / 2) - scale / 2
     return _Seam(curve, pts, wts, float(np.clip(hw, 0.5, max_w)), False, depth, s_lo, s_hi, None), ""
+
+
+def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_mad: float,
+                  rank: int = 0) -> tuple[_Seam | None, str]:
+    """One pass of :func:`_find_seam` on the image reduced by ``scale`` (2: pyrDown, 1: as is).
+
+    ``rank``: the candidate line of that rank (0: the best) is the seam (:mod:`.seam_retry`)."""
+    rm = _ridge_map(grey, settings, scale)
+    if rm.rmax < 8.0:
+        return None, "no seam: no dark line in the image"
+    pix = _coherent_pixels(rm.ridge, rm.thr)
+    if pix is None:
+        return None, "no seam: no dark line in the image"
+    comps = _components(rm.ridge, pix, scale)
+    if comps is None:
+        return None, "no seam: no dark line in the image"
+    score = _component_scores(comps, rm, grey, settings, scale, depth_mad, rank)
+    top = np.argsort(-score)[: 5 if not rank else RETRY_POOL]
+    top = top[score[top] > 0]
+    if len(top) == 0:
+        return None, "no seam: no long thin dark line in the image"
+    _weigh_by_plate_sides(comps, score, top, rm.half, scale)
+    best = int(top[np.argmax(score[top])])
+    if rank:
+        ranked = top[np.argsort(-score[top], kind="stable")]
+        best = int(ranked[rank]) if rank < len(ranked) else 0
+    if score[best] <= 0:
+        return None, "no seam: no long thin dark line in the image"
+    pts, wts = _seam_pixels(comps, pix, best, rm.half, scale)
+    depth = float(_fit.fast_quantile(wts, 90))
+    if _encloses_hole(comps, best):
+        return _closed_seam(pts, wts, depth, scale, float(settings.max_seam_width_px)), ""
+    return _open_seam(pts, wts, depth, rm.ridge, pix, settings, scale)
 
 
 #: The candidate lines weighed when a line of ``rank`` > 0 is asked for (:mod:`.seam_retry`;
