@@ -450,55 +450,65 @@ def _soft_boundary_end(grey, seam: _Seam, at_hi: bool, settings: VisionSettings,
     return end, edges, cache
 
 
-def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference_px, t0: float) -> Analysis:
-    """:func:`analyse` from a found seam on: the seam's ends, the SWP and the EWP."""
-    det = an.detection
-    tm = det.timings_ms
-    grey = an.grey
+def _seam_edges(grey: np.ndarray, seam: _Seam, settings: VisionSettings) -> np.ndarray:
+    """Canny (paper step 1) on the region around the seam only: the rest of the frame cannot
+    hold the seam's edges or the boundary at its ends."""
     h, w = grey.shape
-    an.seam = seam
-    # Canny (paper step 1) on the region around the seam only: the rest of the frame cannot
-    # hold the seam's edges or the boundary at its ends
-    t = time.perf_counter()
     margin = 60
     ex0, ey0 = np.maximum(np.floor(seam.points.min(0)) - margin, 0).astype(int)
     ex1, ey1 = np.minimum(np.ceil(seam.points.max(0)) + margin + 1, [w, h]).astype(int)
     edges = np.zeros_like(grey)
     roi = cv2.GaussianBlur(grey[ey0:ey1, ex0:ex1], (0, 0), 1.0)
     edges[ey0:ey1, ex0:ex1] = cv2.Canny(roi, float(settings.canny_low), float(settings.canny_high), L2gradient=True)
-    tm["canny"] = (time.perf_counter() - t) * 1e3
-    grey_f = grey  # uint8; patches are converted where they are used (a full-frame copy costs)
-    if seam.closed:
-        t = time.perf_counter()
-        det.closed = True
-        det.source = "grey"
-        ref = np.array([(w - 1) / 2, (h - 1) / 2]) if reference_px is None else np.asarray(reference_px, float)
-        r = _closed_point(grey_f, seam, ref)
-        tm["closed"] = (time.perf_counter() - t) * 1e3
-        if r is None:
-            _fail(det, "closed seam: the seam profile cannot be fitted", t0)
-            return an
-        swp, corners, P, factors, window, *_ = r
-        det.swp_px, det.initial_px, det.corners_px = _tup(swp), _tup(P), [_tup(c) for c in corners]
-        det.window = window
-        det.pixel_swp_px = _tup(P)
-        det.factors = factors
-        det.confidence = float(np.prod(list(factors.values())))
-        det.ok = det.confidence >= settings.min_confidence
-        det.reason = "" if det.ok else "low confidence: " + min(factors, key=factors.get)
-        tm["total"] = (time.perf_counter() - t0) * 1e3
+    return edges
+
+
+def _analyse_closed_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference_px, t0: float) -> Analysis:
+    """:func:`analyse` for a closed seam: the point nearest the reference (default: the image centre)."""
+    det = an.detection
+    tm = det.timings_ms
+    grey_f = an.grey
+    h, w = grey_f.shape
+    t = time.perf_counter()
+    det.closed = True
+    det.source = "grey"
+    ref = np.array([(w - 1) / 2, (h - 1) / 2]) if reference_px is None else np.asarray(reference_px, float)
+    r = _closed_point(grey_f, seam, ref)
+    tm["closed"] = (time.perf_counter() - t) * 1e3
+    if r is None:
+        _fail(det, "closed seam: the seam profile cannot be fitted", t0)
         return an
-    cache: dict = {}
-    cv = seam.curve
-    p_lo, p_hi = cv.point_at(np.array([seam.s_lo, seam.s_hi]))
+    swp, corners, P, factors, window, *_ = r
+    det.swp_px, det.initial_px, det.corners_px = _tup(swp), _tup(P), [_tup(c) for c in corners]
+    det.window = window
+    det.pixel_swp_px = _tup(P)
+    det.factors = factors
+    det.confidence = float(np.prod(list(factors.values())))
+    det.ok = det.confidence >= settings.min_confidence
+    det.reason = "" if det.ok else "low confidence: " + min(factors, key=factors.get)
+    tm["total"] = (time.perf_counter() - t0) * 1e3
+    return an
+
+
+def _swp_end_side(seam: _Seam, shape, settings: VisionSettings) -> tuple[bool, str]:
+    """Whether the SWP is at the seam's high-s end (the larger-x end; ``vision.swp_end``
+    in-view: the end in view when the other runs out of the image), and a note saying so."""
+    p_lo, p_hi = seam.curve.point_at(np.array([seam.s_lo, seam.s_hi]))
     swp_at_hi = bool(p_hi[0] >= p_lo[0])
     in_view_note = ""
     if getattr(settings, "swp_end", "larger-x") == "in-view":
-        out_hi, out_lo = _runs_out_of_frame(p_hi, grey.shape), _runs_out_of_frame(p_lo, grey.shape)
+        out_hi, out_lo = _runs_out_of_frame(p_hi, shape), _runs_out_of_frame(p_lo, shape)
         if (out_hi if swp_at_hi else out_lo) and not (out_lo if swp_at_hi else out_hi):
             swp_at_hi = not swp_at_hi
             in_view_note = "the seam's larger-x end runs out of the image: the end in view is the SWP"
-    t = time.perf_counter()
+    return swp_at_hi, in_view_note
+
+
+def _locate_swp_end(an: Analysis, seam: _Seam, swp_at_hi: bool, settings: VisionSettings, edges, cache):
+    """The SWP's end, with the fallbacks where no boundary was found there. Returns (end, seam,
+    edges, cache): the seam continued, the edge map and chains cache a fallback used."""
+    grey = an.grey
+    grey_f = grey
     end = _locate_end(grey_f, grey, edges, cache, seam, swp_at_hi, settings)
     if not end.ok and end.reason.startswith(NO_BOUNDARY):
         # the ridge component may stop short of the plate's edge: the band followed on
@@ -518,10 +528,12 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         if not end.ok and end.reason.startswith(NO_BOUNDARY):
             # one plate ends here, the other runs on, its edge a soft ramp (:mod:`.one_sided`)
             end = _one_sided.one_sided_fallback(grey, seam, swp_at_hi, settings, end)
-    tm["swp"] = (time.perf_counter() - t) * 1e3
-    t = time.perf_counter()
-    ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
-    tm["ewp"] = (time.perf_counter() - t) * 1e3
+    return end, seam, edges, cache
+
+
+def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) -> None:
+    """The joint is the same at both ends: a step at the EWP refuses a butt's SWP, none at
+    either end a declared lap's (the ``band`` factor)."""
     joint = getattr(settings, "joint", "auto")
     # (also for a declared butt / V joint, which accepts a stagger at the SWP: a lap declared a
     # butt by mistake shows its step at one end at least - test_joints' lap view)
@@ -546,13 +558,11 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
             end.confidence = float(np.prod(list(end.factors.values())))
             end.reason = (f"vision.joint is lap but the plates' top edges show no step at either end "
                           f"({end.jog:.1f} / {ewp_jog:.1f} px): is the workpiece a lap joint?")
-    if not end.ok:
-        # (no EWP either: a seam whose SWP end is not found may not be the seam - a tee's web
-        # face taken for it reported an "EWP" 330 px off)
-        if end.initial is not None:
-            det.initial_px = _tup(end.initial)
-        _fail(det, end.reason, t0)
-        return an
+
+
+def _report_ends(an: Analysis, end: _End, ewp: _End, cv: _fit.Curve, seam: _Seam, settings: VisionSettings) -> None:
+    """The located SWP (and EWP) into the detection: points, factors, confidence and reason."""
+    det = an.detection
     an.swp_jog_px = end.jog
     an.ewp_jog_px = ewp.jog if ewp.ok and ewp.swp is not None else None
     if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
@@ -573,6 +583,38 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         det.reason = f"low confidence ({det.confidence:.2f}): {weakest}" + (f"; {end.reason}" if end.reason else "")
     elif end.factors.get(weakest, 1) < 0.8:
         det.reason = f"weakest factor: {weakest}" + (f"; {end.reason}" if end.reason else "")
+
+
+def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference_px, t0: float) -> Analysis:
+    """:func:`analyse` from a found seam on: the seam's ends, the SWP and the EWP."""
+    det = an.detection
+    tm = det.timings_ms
+    grey = an.grey
+    an.seam = seam
+    t = time.perf_counter()
+    edges = _seam_edges(grey, seam, settings)
+    tm["canny"] = (time.perf_counter() - t) * 1e3
+    grey_f = grey  # uint8; patches are converted where they are used (a full-frame copy costs)
+    if seam.closed:
+        return _analyse_closed_seam(an, seam, settings, reference_px, t0)
+    cache: dict = {}
+    cv = seam.curve
+    swp_at_hi, in_view_note = _swp_end_side(seam, grey.shape, settings)
+    t = time.perf_counter()
+    end, seam, edges, cache = _locate_swp_end(an, seam, swp_at_hi, settings, edges, cache)
+    tm["swp"] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
+    tm["ewp"] = (time.perf_counter() - t) * 1e3
+    _check_joint_at_both_ends(end, ewp, settings)
+    if not end.ok:
+        # (no EWP either: a seam whose SWP end is not found may not be the seam - a tee's web
+        # face taken for it reported an "EWP" 330 px off)
+        if end.initial is not None:
+            det.initial_px = _tup(end.initial)
+        _fail(det, end.reason, t0)
+        return an
+    _report_ends(an, end, ewp, cv, seam, settings)
     if in_view_note:
         det.reason = in_view_note + (f"; {det.reason}" if det.reason else "")
     tm["total"] = (time.perf_counter() - t0) * 1e3
