@@ -72,7 +72,27 @@ def triangle_corners(
     k_max = min(k_max, (n - 1) // 2 if not closed else n // 2)
     if k_max < 1:
         return _empty_chain_corners()
-    # every k at once, (k_max, n) arrays: the same element-wise operations as one k at a time
+    best_alpha, best_k = _sharpest_angles(p, k_max, d_min, d_max, closed)
+    cand = np.flatnonzero(best_alpha <= alpha_max_deg)
+    if len(cand) == 0:
+        return _empty_chain_corners()
+    sel = _without_sharper_neighbours(p, best_alpha, cand, d_max, alpha_max_deg, closed)
+    k = best_k[sel]
+    if closed:
+        im, ip = (sel - k) % n, (sel + k) % n
+    else:
+        im, ip = sel - k, sel + k
+    bvec = p[sel] - p[im]
+    cvec = p[ip] - p[im]
+    cross = bvec[:, 0] * cvec[:, 1] - bvec[:, 1] * cvec[:, 0]
+    return ChainCorners(sel, p[sel], best_alpha[sel], k, cross > 0)
+
+
+def _sharpest_angles(p: np.ndarray, k_max: int, d_min: float, d_max: float, closed: bool):
+    """Per chain point, the sharpest admissible triangle angle (deg; inf where none) and its k
+    (0 where none): eq. (2) and (3) for every k at once, in (k_max, n) arrays (the same
+    element-wise operations as one k at a time)."""
+    n = len(p)
     idx = np.arange(n)
     ks = np.arange(1, k_max + 1)[:, None]
     if closed:
@@ -95,11 +115,15 @@ def triangle_corners(
     kbest = np.argmin(alpha_v, axis=0)
     best_alpha = alpha_v[kbest, idx]
     best_k = np.where(best_alpha < np.inf, kbest + 1, 0)
-    cand = np.flatnonzero(best_alpha <= alpha_max_deg)
-    if len(cand) == 0:
-        return _empty_chain_corners()
-    # sharper-valid-neighbour suppression: a candidate goes when a candidate within d_max
-    # (along the chain, where neighbours lie) has a smaller alpha; ties keep the first
+    return best_alpha, best_k
+
+
+def _without_sharper_neighbours(p: np.ndarray, best_alpha: np.ndarray, cand: np.ndarray, d_max: float,
+                                alpha_max_deg: float, closed: bool) -> np.ndarray:
+    """The candidates (indices) kept by the sharper-valid-neighbour suppression: a candidate goes
+    when a candidate within d_max (along the chain, where neighbours lie) has a smaller alpha;
+    ties keep the first."""
+    n = len(p)
     r = int(np.ceil(d_max))
     a_all = np.where(best_alpha <= alpha_max_deg, best_alpha, np.inf)
     if closed and n > 2 * r:
@@ -116,16 +140,7 @@ def triangle_corners(
     sharper = close & (wc < ca[:, None])
     tie = close & (wc == ca[:, None]) & (offs[None, :] < 0)
     keep = ~(sharper | tie).any(axis=1)
-    sel = cand[keep]
-    k = best_k[sel]
-    if closed:
-        im, ip = (sel - k) % n, (sel + k) % n
-    else:
-        im, ip = sel - k, sel + k
-    bvec = p[sel] - p[im]
-    cvec = p[ip] - p[im]
-    cross = bvec[:, 0] * cvec[:, 1] - bvec[:, 1] * cvec[:, 0]
-    return ChainCorners(sel, p[sel], best_alpha[sel], k, cross > 0)
+    return cand[keep]
 
 
 @dataclass(frozen=True)
