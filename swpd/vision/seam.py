@@ -85,10 +85,36 @@ def _seam_part_at_bend(sel: np.ndarray, px: np.ndarray, py: np.ndarray, ang2: np
     x0, y0 = int(cx.min()) - 1, int(cy.min()) - 1
     bw, bh = int(cx.max()) - x0 + 2, int(cy.max()) - y0 + 2
     lx, ly = cx - x0, cy - y0
+    on = np.zeros((bh, bw), bool)
+    on[ly, lx] = True
+    bend = _bend_pixels(on, lx, ly, ang2[idx])
+    if not bend.any():
+        return sel
+    n, labels = cv2.connectedComponents((on & ~bend).astype(np.uint8), connectivity=8)
+    part = labels[ly, lx]
+    w = wv[idx]
+    share = np.bincount(part, weights=w, minlength=n) / max(float(w.sum()), 1e-9)
+    big = [k for k in range(1, n) if share[k] >= BEND_PART_SHARE]
+    if len(big) < 2:
+        return sel
+    levels = {k: _darker_side_level(px[idx[part == k]], py[idx[part == k]], half, scale) for k in big}
+    seam_part = max(big, key=levels.get)
+    # only a part with plate on both sides beside parts with the table on one side (tee-steel:
+    # the web's end face joined to a flange's edge, 66-73 grey both, is left alone)
+    if levels[seam_part] < BEND_SIDE_RATIO * max(v for k, v in levels.items() if k != seam_part):
+        return sel
+    out = sel.copy()
+    out[idx[np.isin(part, [k for k in big if k != seam_part])]] = False
+    return out
+
+
+def _bend_pixels(on: np.ndarray, lx: np.ndarray, ly: np.ndarray, ang2: np.ndarray) -> np.ndarray:
+    """The pixels of the mask ``on`` (the component's pixels at ``lx, ly``, doubled ridge normal
+    angles ``ang2``) whose ridge direction jumps by more than BEND_DEG to an 8-neighbour's."""
+    bh, bw = on.shape
     cos_a = np.zeros((bh, bw), np.float32)
     sin_a = np.zeros((bh, bw), np.float32)
-    on = np.zeros((bh, bw), bool)
-    cos_a[ly, lx], sin_a[ly, lx], on[ly, lx] = np.cos(ang2[idx]), np.sin(ang2[idx]), True
+    cos_a[ly, lx], sin_a[ly, lx] = np.cos(ang2), np.sin(ang2)
     # cos of the doubled angle between neighbours below that of 2 * BEND_DEG: a bend
     cos_thr = math.cos(math.radians(2 * BEND_DEG))
     bend = np.zeros((bh, bw), bool)
@@ -99,40 +125,22 @@ def _seam_part_at_bend(sel: np.ndarray, px: np.ndarray, py: np.ndarray, ang2: np
         jump &= cos_a[ys_a, xs_a] * cos_a[ys_b, xs_b] + sin_a[ys_a, xs_a] * sin_a[ys_b, xs_b] < cos_thr
         bend[ys_a, xs_a] |= jump
         bend[ys_b, xs_b] |= jump
-    if not bend.any():
-        return sel
-    n, labels = cv2.connectedComponents((on & ~bend).astype(np.uint8), connectivity=8)
-    part = labels[ly, lx]
-    w = wv[idx]
-    share = np.bincount(part, weights=w, minlength=n) / max(float(w.sum()), 1e-9)
-    big = [k for k in range(1, n) if share[k] >= BEND_PART_SHARE]
-    if len(big) < 2:
-        return sel
+    return bend
+
+
+def _darker_side_level(qx: np.ndarray, qy: np.ndarray, half: np.ndarray, scale: int) -> float:
+    """The darker side's median grey 8 px (full resolution) across the main axis of the part at
+    ``qx, qy`` (ridge-map coordinates): plate on both sides is bright."""
     hh, ww = half.shape
-
-    def plate_both_sides(k: int) -> float:
-        # the darker side's median grey 8 px (full resolution) across the part's main axis
-        m = part == k
-        qx, qy = px[idx[m]], py[idx[m]]
-        _, axis = _fit._principal_frame(np.stack([qx, qy], axis=1), np.ones(len(qx)))
-        nv = (-axis[1], axis[0])  # the normal of the part's main axis
-        step = 8.0 / scale
-        levels = []
-        for sgn in (-1, 1):
-            sx = np.clip(np.round(qx + sgn * step * nv[0]), 0, ww - 1).astype(np.intp)
-            sy = np.clip(np.round(qy + sgn * step * nv[1]), 0, hh - 1).astype(np.intp)
-            levels.append(_fit.fast_median(half[sy, sx]))
-        return min(levels)
-
-    levels = {k: plate_both_sides(k) for k in big}
-    seam_part = max(big, key=levels.get)
-    # only a part with plate on both sides beside parts with the table on one side (tee-steel:
-    # the web's end face joined to a flange's edge, 66-73 grey both, is left alone)
-    if levels[seam_part] < BEND_SIDE_RATIO * max(v for k, v in levels.items() if k != seam_part):
-        return sel
-    out = sel.copy()
-    out[idx[np.isin(part, [k for k in big if k != seam_part])]] = False
-    return out
+    _, axis = _fit._principal_frame(np.stack([qx, qy], axis=1), np.ones(len(qx)))
+    nv = (-axis[1], axis[0])  # the normal of the part's main axis
+    step = 8.0 / scale
+    levels = []
+    for sgn in (-1, 1):
+        sx = np.clip(np.round(qx + sgn * step * nv[0]), 0, ww - 1).astype(np.intp)
+        sy = np.clip(np.round(qy + sgn * step * nv[1]), 0, hh - 1).astype(np.intp)
+        levels.append(_fit.fast_median(half[sy, sx]))
+    return min(levels)
 
 
 #: A seam's mean ridge depth must exceed the ridge map's median by this many MADs (texture noise)
