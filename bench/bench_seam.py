@@ -11,7 +11,9 @@ SWPs detected (``swpd.vision.swp.detect_pair``), the seam measured
 * ``pts``: median distance of the seam points to the true centre line, away from the ends
   (more than ``END_MM`` from either), mm; ``pts_epi``: the same for the epipolar
   triangulation alone; ``poor``: the share of points marked poorly determined;
-  ``cross``: median angle between the seam and the epipolar lines (deg).
+  ``cross``: median angle between the seam and the epipolar lines (deg). A curved plate's frame
+  comes from the plates' end edge (``swpd.stereo.seam_edge``), its points are the SWP alone
+  (``pts`` nan: no point away from the ends), marked in the row.
 
 Run: ``.venv/bin/python bench/bench_seam.py [--seeds N] [--only line,tee]``.
 """
@@ -95,7 +97,7 @@ def run_case(sc: scenes.Scene, calib, seed: int) -> dict:
         "pts_epi": float(np.median(dist_epi)) if len(dist_epi) else float("nan"),
         "poor": float(np.mean(m.poorly_determined)),
         "cross": float(np.median(m.crossing_deg)),
-        "stepped": m.stepped,
+        "stepped": m.stepped, "frame_from": m.frame_from,
     }
 
 
@@ -119,15 +121,21 @@ def main(argv=None) -> int:
                 print(f"{name:12s} {seed:4d} {row['status']}")
                 continue
             print(f"{name:12s} {seed:4d} {row['dir']:6.2f} {row['normal']:6.2f} {row['ref']:6.2f} {row['pts']:6.2f} "
-                  f"{row['pts_epi']:7.2f} {row['poor']:5.2f} {row['cross']:5.1f} {row['ms']:6.0f}", flush=True)
+                  f"{row['pts_epi']:7.2f} {row['poor']:5.2f} {row['cross']:5.1f} {row['ms']:6.0f}"
+                  f"{'  (frame from the end edge; the SWP only)' if row['frame_from'] == 'end edge' else ''}",
+                  flush=True)
     ok = [r for r in rows if r["status"] == "ok"]
     print(f"\n{len(ok)} / {len(rows)} cases measured")
     if ok:
         for key, unit in (("dir", "deg"), ("normal", "deg"), ("ref", "deg"), ("pts", "mm"), ("pts_epi", "mm")):
             v = np.array([r[key] for r in ok])
             v = v[np.isfinite(v)]
+            if not len(v):
+                continue
             print(f"{key:8s} median {np.median(v):6.2f} {unit}  p95 {np.percentile(v, 95):6.2f} {unit}  "
                   f"max {v.max():6.2f} {unit}")
+        edge = sum(r["frame_from"] == "end edge" for r in ok)
+        print(f"frame from the plates' end edge (a curved plate; the SWP only, no seam points): {edge}")
         print(f"poorly determined share: median {np.median([r['poor'] for r in ok]):.2f}; "
               f"epipolar crossing angle median {np.median([r['cross'] for r in ok]):.1f} deg")
     return 0

@@ -27,7 +27,9 @@ import cv2
 import numpy as np
 
 from . import seam as _seam
+from . import seam_edge as _seam_edge
 from . import surface as _surface
+from . import triangulate as _triangulate
 
 #: The joints measured their own way (``measure_seam(joint=)``; vision.joint names them).
 JOINTS = ("v-groove", "lap", "tee")
@@ -85,6 +87,9 @@ class Seam3D:
     reference: np.ndarray | None
     stepped: bool
     reason: str = ""
+    #: where travel / normal come from: "surface" (the plates beside the seam) or "end edge"
+    #: (:mod:`swpd.stereo.seam_edge`, a curved plate: then the points are the SWP alone)
+    frame_from: str = "surface"
 
     @property
     def ok(self) -> bool:
@@ -207,12 +212,30 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     normal = np.mean(normals, axis=0)
     normal /= np.linalg.norm(normal)
     reason = _surface_doubt(work, normals, kind == "v-groove")
+    # (not ``stepped``: a curved plate's free planes are offset at the seam, as a step's are)
+    if reason and kind not in JOINTS:
+        return _frame_from_end_edge(calib, left_img, right_img, det_l, det_r, left, right, reason)
     reference = normal
     if stepped and travel is not None:
         reference = _bisector_with_wall(normal, travel, work[0].side, seam_r, rect, points)
     if travel is None:
         reason = "too few seam points to give the travel direction"
     return Seam3D(points, poor, crossing, match.point_mm, travel, normal, reference, stepped, reason)
+
+
+def _frame_from_end_edge(calib, left_img, right_img, det_l, det_r, left, right, surface_doubt: str) -> Seam3D:
+    """A butt joint whose plates are not one plane along the seam (a curved plate): the frame
+    at the SWP from the plates' end edge, and the SWP as the only point (the plate's bend
+    along the seam is not measured: points beyond the SWP would be guesses). Refused, with
+    both reasons, when the end edge does not give it."""
+    frame = _seam_edge.edge_frame(calib, left_img, right_img, det_l, det_r, left, right)
+    swp = _triangulate.triangulate(calib, det_l.swp_px, det_r.swp_px).point_mm[None]
+    one = np.zeros(1, bool)
+    if not frame.ok:
+        return Seam3D(swp, ~one, np.full(1, np.nan), swp, None, None, None, False,
+                      f"{surface_doubt}; {frame.reason}", "end edge")
+    return Seam3D(swp, one, np.full(1, np.nan), swp, frame.travel, frame.normal, frame.normal, False,
+                  "", "end edge")
 
 
 def _travel_on_surface(calib, rect, work: list[SideSurface], left: _seam.CentreLine) -> np.ndarray | None:
