@@ -14,7 +14,13 @@ plane of the seam's image tangent at the SWP and is perpendicular to ``e``: ``t 
 
 Accepted only where these assumptions can be checked: each plate's edge found on a long enough
 straight stretch, the two plates' edges agreeing in 3D (``MAX_EDGES_DISAGREE_DEG``), and the
-edge crossing the epipolar lines well (``MIN_EDGE_CROSSING_DEG``) in both views.
+edge crossing the epipolar lines well (``MIN_EDGE_CROSSING_DEG``) in both views, and the
+tangent agreeing with the seam's own epipolar triangulation over ``COURSE_REACH_MM``
+(``MAX_COURSE_DISAGREE_DEG``). That last check is coarse, but it is the one that catches an end
+not square to the seam: the edge lies nearly in the image plane, so the tangent's tilt in depth
+is ~1 / (the edge's depth component) times the cut's error (3-4x with the paper's view). A
+V-groove 2 deg off square came out 6.6-7.6 deg off, its triangulated course 6.8-8.3 deg from
+that frame; the spatial arc's frame 0.2-1.3 deg off and 0.5-2.5 deg from its course.
 """
 
 from __future__ import annotations
@@ -42,6 +48,10 @@ MAX_EDGES_DISAGREE_DEG = 1.5
 #: this arc length (px; longer than seam.TANGENT_REACH_PX: the plane's tilt error is amplified
 #: here by the edge's small depth component, and a curved plate's seam bends little in the image).
 TANGENT_REACH_PX = 45.0
+#: The seam's epipolar triangulation's tangent at the SWP: a quadratic over this much seam (mm)...
+COURSE_REACH_MM = 100.0
+#: ...further than this from the end edge's tangent refuses the frame (deg).
+MAX_COURSE_DISAGREE_DEG = 4.5
 #: The edge's image line crossing the epipolar line by less than this refuses the frame (deg).
 MIN_EDGE_CROSSING_DEG = 45.0
 
@@ -200,6 +210,13 @@ def edge_frame(calib, left_grey, right_grey, det_l, det_r, left: _seam.CentreLin
                right: _seam.CentreLine) -> EdgeFrame:
     """The seam frame at the SWP from the plates' end edge (module docstring)."""
     edges_l, edges_r = _plate_edges(left_grey, det_l, left), _plate_edges(right_grey, det_r, right)
+    return frame_from_edges(calib, edges_l, edges_r, left, right)
+
+
+def frame_from_edges(calib, edges_l: list[ImageEdge | None], edges_r: list[ImageEdge | None],
+                     left: _seam.CentreLine, right: _seam.CentreLine) -> EdgeFrame:
+    """The frame from both plates' end edges in both views (side +1, -1 in each) and the seam's
+    refined centre lines (SWP first), with the checks of the module docstring."""
     pairs = [(a, b) for a, b in zip(edges_l, edges_r) if a is not None and b is not None]
     if len(pairs) < 2:
         return EdgeFrame(None, None, None, float("nan"), float("nan"),
@@ -212,12 +229,12 @@ def edge_frame(calib, left_grey, right_grey, det_l, det_r, left: _seam.CentreLin
     disagree = _angle_deg(dirs[0], dirs[1])
     crossing = min(_epipolar_crossing_deg(calib, e, right) for pair in pairs for e, right in zip(pair, (False, True)))
     reason = ""
-    if disagree > MAX_EDGES_DISAGREE_DEG:
-        reason = (f"the two plates' end edges disagree by {disagree:.1f} deg in 3D (max "
-                  f"{MAX_EDGES_DISAGREE_DEG:g}): not one square-cut end")
-    elif crossing < MIN_EDGE_CROSSING_DEG:
+    if crossing < MIN_EDGE_CROSSING_DEG:
         reason = (f"the end edge crosses the epipolar lines at {crossing:.0f} deg (min "
                   f"{MIN_EDGE_CROSSING_DEG:g}): its depth is poorly determined")
+    elif disagree > MAX_EDGES_DISAGREE_DEG:
+        reason = (f"the two plates' end edges disagree by {disagree:.1f} deg in 3D (max "
+                  f"{MAX_EDGES_DISAGREE_DEG:g}): not one square-cut end")
     edge = _unit(dirs[0] + np.sign(dirs[0] @ dirs[1]) * dirs[1])
     travel, normal = _tangent_and_normal(calib, left, right, edge)
     if travel is None and not reason:
@@ -242,3 +259,16 @@ def _tangent_and_normal(calib, left, right, edge: np.ndarray) -> tuple[np.ndarra
     if normal @ ray0 > 0:  # towards the camera
         normal = -normal
     return travel, normal
+
+
+def course_doubt(calib, frame: EdgeFrame, left: _seam.CentreLine, right: _seam.CentreLine) -> str:
+    """Why the frame disagrees with the seam's triangulated course ("" when it does not)."""
+    match = _seam.match_epipolar(calib, left, right)
+    course = _seam.tangent_at_start(match.point_mm, COURSE_REACH_MM)
+    if course is None:
+        return "the seam could not be triangulated near the SWP to check the end edge's frame"
+    off = float(np.degrees(np.arccos(np.clip(course @ frame.travel, -1, 1))))
+    if off > MAX_COURSE_DISAGREE_DEG:
+        return (f"the end edge's travel direction is {off:.1f} deg from the seam's triangulated course "
+                f"(max {MAX_COURSE_DISAGREE_DEG:g}): the plates' end is not square to the seam")
+    return ""

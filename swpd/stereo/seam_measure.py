@@ -231,9 +231,10 @@ def _frame_from_end_edge(calib, left_img, right_img, det_l, det_r, left, right, 
     frame = _seam_edge.edge_frame(calib, left_img, right_img, det_l, det_r, left, right)
     swp = _triangulate.triangulate(calib, det_l.swp_px, det_r.swp_px).point_mm[None]
     one = np.zeros(1, bool)
-    if not frame.ok:
+    doubt = frame.reason or _seam_edge.course_doubt(calib, frame, left, right)
+    if doubt:
         return Seam3D(swp, ~one, np.full(1, np.nan), swp, None, None, None, False,
-                      f"{surface_doubt}; {frame.reason}", "end edge")
+                      f"{surface_doubt}; {doubt}", "end edge")
     return Seam3D(swp, one, np.full(1, np.nan), swp, frame.travel, frame.normal, frame.normal, False,
                   "", "end edge")
 
