@@ -1,6 +1,7 @@
 """The seam in 3D and the seam frame on rendered scenes, against the scenes' own geometry
-(``swpd.sim.seam_truth``): a line seam on plates tilted by 20 deg, and a curved plate that
-must be refused rather than given a wrong frame."""
+(``swpd.sim.seam_truth``): a line seam on plates tilted by 20 deg, a curved plate (its frame
+from the plates' end edge), and a V-groove not told as one, refused rather than given a wrong
+frame."""
 
 from __future__ import annotations
 
@@ -85,13 +86,20 @@ def test_too_many_points_refused(calib, tilted):
         seampath.build(m, SeamSettings(spacing_mm=0.5, max_points=50))
 
 
-def test_curved_plate_refused(calib):
+def test_curved_plate_frame_from_the_end_edge_and_the_swp_only(calib):
+    """A cylinder's plates are not one plane along the seam: the frame at the SWP comes from the
+    plates' square-cut end edge (swpd.stereo.seam_edge), the points are the SWP alone."""
     sc = scenes.load_scene("spatial-arc-aluminium")
-    _, _, m = measured(calib, sc)
-    assert not m.ok
-    assert "not flat" in m.reason or "disagree" in m.reason
-    with pytest.raises(seampath.SeamPathError):
-        seampath.build(m, SeamSettings())
+    pose, r, m = measured(calib, sc, seed=2)
+    assert m.ok, m.reason
+    assert m.frame_from == "end edge"
+    truth = seam_truth.seam_truth(sc, calib, pose)
+    assert angle_between_deg(m.travel, truth.travel_cam) < 2.0
+    assert angle_between_deg(m.normal, truth.normal_cam) < 2.0
+    assert len(m.points_mm) == 1
+    assert np.linalg.norm(m.points_mm[0] - truth.points_cam[0]) < 1.0
+    path = seampath.build(m, SeamSettings())
+    assert len(path.points) == 1
 
 
 def test_v_groove_frame_from_the_top_plates_and_points_on_the_groove_centre(calib):
@@ -117,3 +125,5 @@ def test_v_groove_not_told_is_refused_not_answered(calib):
     dl, dr = swp.detect_pair(r.left, r.right, VisionSettings(), calib)
     m = seam_measure.measure_seam(calib, r.left, r.right, dl, dr)
     assert not m.ok and "not flat" in m.reason
+    # nor from the end edge: its end is 2 deg off square to the seam (7 deg off in the frame)
+    assert "not square" in m.reason
