@@ -184,7 +184,8 @@ def _epipolar_crossing_deg(calib, edge: ImageEdge, right: bool) -> float:
 def _seam_plane_normals(calib, left: _seam.CentreLine, right: _seam.CentreLine) -> list[np.ndarray]:
     """Both views' back-projected planes of the seam's image tangent at the SWP (left frame)."""
     out = []
-    for line, K, D, rot in ((left, calib.K1, calib.D1, np.eye(3)), (right, calib.K2, calib.D2, np.asarray(calib.R, float))):
+    views = ((left, calib.K1, calib.D1, np.eye(3)), (right, calib.K2, calib.D2, np.asarray(calib.R, float)))
+    for line, K, D, rot in views:
         t2 = _seam.image_tangent_at_start(line, TANGENT_REACH_PX)
         if t2 is not None:
             out.append(rot.T @ _plane_normal(K, D, line.points[0] + 4.0 * t2, t2, 4.0))
@@ -217,7 +218,7 @@ def frame_from_edges(calib, edges_l: list[ImageEdge | None], edges_r: list[Image
                      left: _seam.CentreLine, right: _seam.CentreLine) -> EdgeFrame:
     """The frame from both plates' end edges in both views (side +1, -1 in each) and the seam's
     refined centre lines (SWP first), with the checks of the module docstring."""
-    pairs = [(a, b) for a, b in zip(edges_l, edges_r) if a is not None and b is not None]
+    pairs = [(a, b) for a, b in zip(edges_l, edges_r, strict=True) if a is not None and b is not None]
     if len(pairs) < 2:
         return EdgeFrame(None, None, None, float("nan"), float("nan"),
                          "the plates' end edge at the SWP was not found on both plates in both views")
@@ -227,7 +228,8 @@ def frame_from_edges(calib, edges_l: list[ImageEdge | None], edges_r: list[Image
                          f"the plates' end edge is not straight at the SWP ({bad[0].rms_px:.2f} px RMS)")
     dirs = [_edge_direction_3d(calib, a, b) for a, b in pairs]
     disagree = _angle_deg(dirs[0], dirs[1])
-    crossing = min(_epipolar_crossing_deg(calib, e, right) for pair in pairs for e, right in zip(pair, (False, True)))
+    crossing = min(min(_epipolar_crossing_deg(calib, a, False), _epipolar_crossing_deg(calib, b, True))
+                   for a, b in pairs)
     reason = ""
     if crossing < MIN_EDGE_CROSSING_DEG:
         reason = (f"the end edge crosses the epipolar lines at {crossing:.0f} deg (min "
