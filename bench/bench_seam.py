@@ -137,7 +137,7 @@ def main(argv=None) -> int:
         edge = sum(r["frame_from"] == "end edge" for r in ok)
         print(f"frame from the plates' end edge (a curved plate; the SWP only, no seam points): {edge}")
         print(f"poorly determined share: median {np.median([r['poor'] for r in ok]):.2f}; "
-              f"epipolar crossing angle median {np.median([r['cross'] for r in ok]):.1f} deg")
+              f"epipolar crossing angle median {np.nanmedian([r['cross'] for r in ok]):.1f} deg")
     return 0
 
 
