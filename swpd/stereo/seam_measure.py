@@ -19,8 +19,9 @@ free planes miss the detector's (correct, top-plane) seam ends by 0.7-0.8 px on 
 where a flat butt joint's miss by ~0.3 px, and a curved plate's by more than 10 px.
 
 A joint not named lap / tee / V-groove whose surface is refused (the two sides' normals
-disagreeing, or the free plane missing the seam's ends: a plate curved along the seam) gets its frame at the SWP from the plates' end edge instead
-(:mod:`swpd.stereo.seam_edge`, ``frame_from="end edge"``), and only the SWP as its points.
+disagreeing, or the free plane missing the seam's ends: a plate curved along the seam) gets
+its frame at the SWP from the plates' end edge instead (:mod:`swpd.stereo.seam_edge`,
+``frame_from="end edge"``), and only the SWP as its points.
 """
 
 from __future__ import annotations
