@@ -71,7 +71,10 @@ CASES = {
 def run_case(sc: scenes.Scene, calib, seed: int) -> dict:
     pose = sc.default_capture_pose(calib)
     r = render.render_pair(sc, calib, pose, seed=seed)
-    dl, dr = swp.detect_pair(r.left, r.right, VisionSettings(), calib)
+    # an integrator names a lap or tee joint (vision.joint, or the recipe's joint), as
+    # bench_detect and bench_random do for those scenes; butt-like scenes run on auto
+    joint = sc.workpiece.joint if sc.workpiece.joint in ("lap", "tee") else "auto"
+    dl, dr = swp.detect_pair(r.left, r.right, VisionSettings(joint=joint), calib)
     if not (dl.ok and dr.ok):
         return {"status": f"not detected: {dl.reason or dr.reason}"}
     t0 = time.perf_counter()
@@ -79,7 +82,6 @@ def run_case(sc: scenes.Scene, calib, seed: int) -> dict:
     ms = (time.perf_counter() - t0) * 1e3
     if not m.ok:
         return {"status": f"refused: {m.reason}", "ms": ms}
-    # (the bench passes the scene's joint as vision.joint would be set for it)
     end = "x_max" if np.allclose(r.truth["swp_base_mm"], sc.base_from_workpiece[:3, 3], atol=1e-6) else "x_min"
     truth = seam_truth.seam_truth(sc, calib, pose, end)
     dist = seam_truth.distance_to_line(m.points_mm, truth.points_cam)
