@@ -21,6 +21,11 @@ Transport rules (see protocols/hses.md, "swpd's client"):
   (a late reply to it cannot answer a later request), and a late reply to it that says
   "accepted" (the controller took a late copy) is reported to the ``watch_late_moves``
   callbacks, which hold the robot.
+- The arm configuration (the 0x75 reply's form, extended form and tool: which joint solution
+  reaching the pose the arm is in) of the last position read is sent in 0x8A moves, read again
+  when older than ARM_FRESH_S, as the Ethernet Server and serial links do (``hostctrl``): a
+  straight move naming another form asks the controller for another joint solution of the
+  target, never what an approach onto a seam means.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ log = get_logger("swpd.robot.hses")
 
 #: At most this many request ids are kept out of use for lost moves (of 255).
 MAX_LOST_MOVE_IDS = 64
+#: How long the arm configuration read with a position is sent with moves without reading it again.
+ARM_FRESH_S = 1.0
 
 
 def _refused(exc: Exception | None) -> bool:
@@ -108,6 +115,9 @@ class HsesController(Controller):
         self._last_error: Exception | None = None
         self.stats = {"sent": 0, "resent": 0, "timeouts": 0, "dropped": 0, "moves_lost": 0,
                       "late_move_replies": 0, "fast": 0}
+        #: The last Cartesian position record read (its form, extended form, tool) and when.
+        self.arm: h.PositionData | None = None
+        self.arm_read_at = float("-inf")
 
     # ------------------------------------------------------------------ link
     async def connect(self) -> None:
@@ -315,7 +325,20 @@ class HsesController(Controller):
         return h.decode_status((await self._request(h.status_request(), retry=True)).data)
 
     async def _read_position_data(self, instance: int = h.POSITION_CARTESIAN_R1) -> h.PositionData:
-        return h.PositionData.decode(await self._read(h.position_request(instance)))
+        pd = h.PositionData.decode(await self._read(h.position_request(instance)))
+        if instance == h.POSITION_CARTESIAN_R1 and pd.cartesian:
+            self.arm, self.arm_read_at = pd, time.monotonic()
+        return pd
+
+    async def _arm_for_move(self) -> h.PositionData:
+        """The position record whose configuration a move carries: the one just read. Older than
+        ARM_FRESH_S (or never read on this link, e.g. right after a failover) it is read again:
+        the robot's own program may have changed the form meanwhile."""
+        if self.arm is None or time.monotonic() - self.arm_read_at > ARM_FRESH_S:
+            pd = await self._read_position_data()
+            if not pd.cartesian:
+                raise h.HsesFormatError(f"position reply has data type {pd.data_type}, not Cartesian")
+        return self.arm
 
     async def read_position(self) -> Pose:
         pd = await self._read_position_data()
@@ -377,11 +400,15 @@ class HsesController(Controller):
 
     # ------------------------------------------------------------------ moves
     async def move_increment(self, delta: Pose, speed_mm_s: float) -> None:
-        mv = h.CartesianMove.from_pose(delta, speed_mm_s)
+        arm = await self._arm_for_move()
+        mv = h.CartesianMove.from_pose(delta, speed_mm_s, form=arm.form, extended_form=arm.extended_form,
+                                       tool=arm.tool)
         await self._move(h.move_cartesian_request(h.STRAIGHT_INCREMENT, mv))
 
     async def move_absolute(self, target: Pose, speed_mm_s: float) -> None:
-        mv = h.CartesianMove.from_pose(target, speed_mm_s)
+        arm = await self._arm_for_move()
+        mv = h.CartesianMove.from_pose(target, speed_mm_s, form=arm.form, extended_form=arm.extended_form,
+                                       tool=arm.tool)
         await self._move(h.move_cartesian_request(h.STRAIGHT_ABSOLUTE, mv))
 
     async def _move(self, req: h.Request) -> None:

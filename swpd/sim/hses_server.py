@@ -31,6 +31,11 @@ from .robot import (
 
 log = get_logger("swpd.sim.hses")
 
+#: Added status for a 0x8A move naming another form (the manual's "type setting error") or tool
+#: ("tool number setting error") than the arm is in: the fake refuses such a move.
+ARM_FORM_MISMATCH = 0xB00C
+ARM_TOOL_MISMATCH = 0xB00D
+
 SYSTEM_INFO = {
     11: h.SystemInfo("YAS4.10.00A-00", "SWPD-SIM-ARC", "1.0"),
     101: h.SystemInfo("YAS4.10.00A-00", "ARC WELDING", "1.0"),
@@ -245,6 +250,10 @@ class HsesResponder:
         # the model has one frame: base and robot coincide (no travelling base axis)
         _need(mv.coordinate in (h.FRAME_BASE, h.FRAME_ROBOT), h.STATUS_SEE_ADDED, 0xB00B)
         _need(0 <= mv.tool <= 63, h.STATUS_SEE_ADDED, 0xB00D)
+        # A straight move naming another arm configuration than the arm is in cannot be run as
+        # one (the fake's choice, as its Ethernet Server refuses it: protocols/hses.md)
+        _need(mv.form == self.model.arm_form, h.STATUS_SEE_ADDED, ARM_FORM_MISMATCH)
+        _need(mv.tool == self.model.tool_number, h.STATUS_SEE_ADDED, ARM_TOOL_MISMATCH)
         speed = self._speed_mm_s(mv.speed_class, mv.speed)
         if req.instance == h.STRAIGHT_INCREMENT:
             self.model.move_increment(mv.pose(), speed)

@@ -278,8 +278,14 @@ async def test_silent_controller_times_out_within_bound():
     try:
         with pytest.raises(ControllerTimeout):
             await c.read_status()
+        # a move first reads the arm configuration it must carry: no answer, nothing moved
+        with pytest.raises(ControllerTimeout):
+            await c.move_increment(Pose(1, 0, 0), 10)
+        assert c.stats["moves_lost"] == 0
+        c.arm, c.arm_read_at = h.PositionData(h.FRAME_BASE, 0, 0, 0, 0, (0,) * 8), time.monotonic()
         with pytest.raises(MoveOutcomeUnknown):  # a move with no reply: outcome unknown, at once
             await c.move_increment(Pose(1, 0, 0), 10)
+        assert c.stats["moves_lost"] == 1
     finally:
         await c.close()
         sink.close()
@@ -307,3 +313,44 @@ async def test_nothing_listening_is_link_down_without_waiting_out_the_timeouts()
 def test_refusal_names_the_added_status():
     e = h.HsesRefused(0x8A, 0x1F, 0x2100)
     assert "command remote is not set" in str(e) and "0x2100" in str(e)
+
+
+async def test_moves_carry_the_arm_configuration_just_read(monkeypatch):
+    """A robot in form 5 with tool 1: a 0x8A move naming form 0 asks for another joint solution
+    (yrcom's default; the fake refuses it, 0xB00C); swpd's client sends what 0x75 reported."""
+    from swpd.robot import hses_client
+
+    model = RobotModel(HOME, servo_on=True, **FAST)
+    model.arm_form, model.tool_number = 5, 1
+    server = await serve_hses(model)
+    host, port = server.address
+
+    def third_party_move_with_form_0():
+        c = yrcom.HsesClient(host, port, timeout=2.0)
+        c.open()
+        try:
+            with pytest.raises(yrcom.HsesError):
+                c.move_cartesian(yrcom.CartesianMove(x=1000, speed=5000, coord=16, tool_no=1), mode=3)
+            c.move_cartesian(yrcom.CartesianMove(x=1000, speed=5000, coord=16, type=5, tool_no=1), mode=3)
+            _settle(lambda: c.read_status()["running"])
+        finally:
+            c.close()
+
+    c = HsesController(host, port, timeout_s=0.5)
+    try:
+        await asyncio.to_thread(third_party_move_with_form_0)
+        assert model.moves_accepted == 1
+        # no position read yet on this link: the move reads the configuration first
+        await c.move_absolute(Pose(800.0, 0.0, 590.0, 180.0, 0.0, 0.0), 200.0)
+        assert model.wait_until_still(5.0)
+        assert (c.arm.form, c.arm.tool) == (5, 1)
+        model.arm_form = 3  # the robot's own program changed the configuration, unseen by swpd
+        monkeypatch.setattr(hses_client, "ARM_FRESH_S", 0.0)  # the last read is now too old to trust
+        await c.move_increment(Pose(0.0, 0.0, -5.0), 200.0)
+        assert c.arm.form == 3
+        assert model.wait_until_still(5.0)
+        assert model.moves_accepted == 3
+        assert model.pose().z == pytest.approx(585.0, abs=1e-6)
+    finally:
+        await c.close()
+        await server.close()
