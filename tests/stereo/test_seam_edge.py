@@ -5,7 +5,6 @@ plate, and its refusals where its assumptions do not hold."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -13,8 +12,8 @@ import pytest
 
 from swpd.stereo import calibration, seam as sm, seam_edge as se
 from swpd.torch import angle_between_deg
+from exact_views import EXAMPLE, project
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "config" / "calibration.example.yaml"
 SWP = np.array([0.0, 0.0, 660.0])
 TILT = math.radians(12.0)
 # the part's axes in the left camera frame (x right, y down, z ahead), turned by the view tilt:
@@ -27,12 +26,6 @@ ALONG, AXIS, UP = _rot @ [1.0, 0, 0], _rot @ [0, 1.0, 0], _rot @ [0, 0, -1.0]
 def calib():
     return calibration.load(EXAMPLE)
 
-
-def project(calib, points):
-    pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
-    ul, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), calib.K1, calib.D1)
-    ur, _ = cv2.projectPoints(pts, cv2.Rodrigues(calib.R)[0], calib.T, calib.K2, calib.D2)
-    return ul.reshape(-1, 2), ur.reshape(-1, 2)
 
 
 def seam_and_frame(radius: float | None, swp_angle_deg: float = 30.0):

@@ -5,27 +5,20 @@ against synthetic ground truth: exact projections of known 3D curves (OpenCV's o
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
 from swpd.stereo import calibration, seam as sm, surface as sf
+from exact_views import EXAMPLE, project
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "config" / "calibration.example.yaml"
 
 
 @pytest.fixture(scope="module")
 def calib():
     return calibration.load(EXAMPLE)
 
-
-def project(calib, points):
-    pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
-    ul, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), calib.K1, calib.D1)
-    ur, _ = cv2.projectPoints(pts, cv2.Rodrigues(calib.R)[0], calib.T, calib.K2, calib.D2)
-    return ul.reshape(-1, 2), ur.reshape(-1, 2)
 
 
 def line(px):

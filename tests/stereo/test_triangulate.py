@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -12,22 +11,14 @@ from hypothesis import given, settings, strategies as st
 from swpd.config import StereoSettings
 from swpd.geometry import Pose, make_transform, rpy_to_matrix
 from swpd.stereo import calibration, handeye, triangulate as tr
+from exact_views import EXAMPLE, project
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "config" / "calibration.example.yaml"
 
 
 @pytest.fixture(scope="module")
 def calib():
     return calibration.load(EXAMPLE)
 
-
-def project(calib, points):
-    """Ground truth: OpenCV's own projection into both raw (distorted) images."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    ul, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), calib.K1, calib.D1)
-    rvec, _ = cv2.Rodrigues(calib.R)
-    ur, _ = cv2.projectPoints(pts, rvec, calib.T, calib.K2, calib.D2)
-    return ul.reshape(-1, 2), ur.reshape(-1, 2)
 
 
 def rig_points(n, seed=0):
