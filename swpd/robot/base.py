@@ -93,6 +93,11 @@ class Alarm:
     kind: int = 0
     time: str = ""
 
+#: How long (s) the arm configuration (form, tool) read with a position is sent with moves
+#: without reading it again: the robot's own program may change it meanwhile. Every link that
+#: carries the configuration in its moves (HSES, Ethernet Server, serial) keeps this rule.
+ARM_FRESH_S = 1.0
+
 
 @dataclass(frozen=True)
 class RobotPosition:

@@ -29,8 +29,8 @@ import time
 from dataclasses import dataclass
 
 from ..geometry import Pose
-from .base import (Alarm, Controller, ControllerError, ControllerRefused, MoveOutcomeUnknown, RobotPosition,
-                   RobotStatus)
+from .base import (ARM_FRESH_S, Alarm, Controller, ControllerError, ControllerRefused, MoveOutcomeUnknown,
+                   RobotPosition, RobotStatus)
 
 #: Commands that carry a data line (HOSTCTRL_REQUEST size > 0).
 DATA_COMMANDS = frozenset({"RPOSC", "SVON", "HOLD", "IMOV", "MOVL", "SAVEV", "LOADV"})
@@ -51,8 +51,6 @@ VAR_TYPES = {0: "B", 1: "I", 2: "D", 3: "R", 4: "P"}
 VAR_NUMBERS = {v: k for k, v in VAR_TYPES.items()}
 
 MOVE_FIELDS = 17
-#: How long an arm configuration read with the position is used for moves without reading it again.
-ARM_FRESH_S = 1.0
 OK_CODE = "0000"
 
 

@@ -40,6 +40,7 @@ from ..geometry import Pose
 from ..log import get_logger
 from . import hses as h
 from .base import (
+    ARM_FRESH_S,
     Alarm,
     Controller,
     ControllerTimeout,
@@ -54,8 +55,6 @@ log = get_logger("swpd.robot.hses")
 
 #: At most this many request ids are kept out of use for lost moves (of 255).
 MAX_LOST_MOVE_IDS = 64
-#: How long the arm configuration read with a position is sent with moves without reading it again.
-ARM_FRESH_S = 1.0
 
 
 def _refused(exc: Exception | None) -> bool:
