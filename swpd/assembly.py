@@ -65,14 +65,11 @@ class Assembly:
 
     async def _start_cell(self):
         from .sim.fake import FakeCell
-        from .sim.scene import SceneError, load_scene
+        from .sim.scene import SceneError, load_configured_scene
 
         s = self.settings
-        scene_ref = s.sim.scene
-        if "/" in scene_ref or scene_ref.endswith((".yaml", ".yml", ".json")):
-            scene_ref = str(s.resolve(scene_ref))
         try:
-            scene = load_scene(scene_ref)
+            scene = load_configured_scene(s)
         except SceneError as exc:
             raise StartupError(f"sim.scene: {exc}") from None
         home = capture_pose_of(scene, self.calib)

@@ -19,13 +19,10 @@ from ..camera import CameraError, SimContext
 def remote_rig_context(settings, calib, controller) -> SimContext:
     """The rig's context: ``settings.sim.scene`` (the one ``swpd sim --scene`` was started with),
     the calibration, and the pose read over ``controller`` at each grab."""
-    from .scene import SceneError, load_scene
+    from .scene import SceneError, load_configured_scene
 
-    scene_ref = settings.sim.scene
-    if "/" in scene_ref or scene_ref.endswith((".yaml", ".yml", ".json")):
-        scene_ref = str(settings.resolve(scene_ref))
     try:
-        scene = load_scene(scene_ref)
+        scene = load_configured_scene(settings)
     except SceneError as exc:
         raise CameraError(f"sim.scene: {exc}") from None
     from ..stereo.calibration import CalibrationError

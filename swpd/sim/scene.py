@@ -571,6 +571,15 @@ def _highlight_from_default_view(sc: Scene, h: dict) -> np.ndarray:
     return T[:3, :3] @ pw + T[:3, 3]
 
 
+def load_configured_scene(settings) -> Scene:
+    """``settings.sim.scene``: a scene name, or a file path resolved against the config file's
+    folder (as every path in the config); SceneError (one line)."""
+    scene_ref = settings.sim.scene
+    if "/" in scene_ref or scene_ref.endswith((".yaml", ".yml", ".json")):
+        scene_ref = str(settings.resolve(scene_ref))
+    return load_scene(scene_ref)
+
+
 def load_scene(name_or_path: str | Path) -> Scene:
     """A scene by name (``config/scenes/NAME.yaml``) or file path; SceneError (one line)."""
     path = resolve_scene_path(name_or_path)
