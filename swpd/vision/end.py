@@ -22,6 +22,7 @@ from . import corners as _corners
 from . import edges as _edges
 from . import faint_edge as _faint
 from . import fit as _fit
+from . import plate_corner as _plate_corner
 from .occlusion import _boundary_ends_at_plate
 from .frames import _local, _pixels_box
 from .seam import _Seam
@@ -147,25 +148,51 @@ def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
     Returns a list of (sigma at the seam, points (N, 2) of the chain on that side)."""
     out = []
     for ch in edge_xy:
-        sg, tu = _local(ch, o, u, nrm)
-        tau = tu * side
-        m = (tau > hw + 1.0) & (tau < hw + 30.0) & (sg > -WALL_MAX_PX - 12) & (sg < 14)
-        if np.count_nonzero(m) < 5:
-            continue
-        tt, ss = tau[m], sg[m]
-        if tt.max() - tt.min() < 5.0:  # np.ptp
-            continue
-        # a crossing edge runs mostly across the seam direction
-        A = np.vstack([tt, np.ones_like(tt)]).T
-        coef = np.linalg.lstsq(A, ss, rcond=None)[0]
-        if abs(coef[0]) > 2.5:
-            continue
-        resid = ss - A @ coef
-        if np.sqrt(np.mean(resid**2)) > 2.5:
-            continue
-        sig0 = float(coef[0] * (hw + 1.0) + coef[1])
-        out.append((sig0, ch[m]))
+        found = _crossing_chain(ch, o, u, nrm, hw, side)
+        if isinstance(found, tuple):
+            out.append(found)
     return out
+
+
+def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side):
+    """:func:`_boundary_candidates` of the chains that bend inside the corridor (a small plate's
+    corner there): the straight piece of each that starts at the seam (:mod:`.plate_corner`)."""
+    out = []
+    for ch in edge_xy:
+        if _crossing_chain(ch, o, u, nrm, hw, side) is _NOT_STRAIGHT:
+            found = _plate_corner.piece_from_seam(ch, lambda piece: _crossing_chain(piece, o, u, nrm, hw, side),
+                                                  lambda pts: _local(pts, o, u, nrm)[1] * side, hw)
+            if found is not None:
+                out.append(found)
+    return out
+
+
+#: :func:`_crossing_chain`'s answer for a chain with points in the corridor that is not one straight crossing
+_NOT_STRAIGHT = "not straight"
+
+
+def _crossing_chain(ch, o, u, nrm, hw, side):
+    """(sigma at the seam, the chain's points in the corridor) when ``ch`` crosses the corridor
+    beside the seam end on ``side`` as one straight edge; None when it has too few points there,
+    _NOT_STRAIGHT when it runs along the seam or bends."""
+    sg, tu = _local(ch, o, u, nrm)
+    tau = tu * side
+    m = (tau > hw + 1.0) & (tau < hw + 30.0) & (sg > -WALL_MAX_PX - 12) & (sg < 14)
+    if np.count_nonzero(m) < 5:
+        return None
+    tt, ss = tau[m], sg[m]
+    if tt.max() - tt.min() < 5.0:  # np.ptp
+        return None
+    # a crossing edge runs mostly across the seam direction
+    A = np.vstack([tt, np.ones_like(tt)]).T
+    coef = np.linalg.lstsq(A, ss, rcond=None)[0]
+    if abs(coef[0]) > 2.5:
+        return _NOT_STRAIGHT
+    resid = ss - A @ coef
+    if np.sqrt(np.mean(resid**2)) > 2.5:
+        return _NOT_STRAIGHT
+    sig0 = float(coef[0] * (hw + 1.0) + coef[1])
+    return sig0, ch[m]
 
 
 @dataclass
@@ -215,6 +242,12 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
         if cands:
             cands.sort(key=lambda c: c[0])
             boundary[side] = cands[0]
+    if not boundary:
+        # no chain crosses straight: a small plate's corners inside the corridor, on both sides
+        # of the seam at the same place (:mod:`.plate_corner`)
+        boundary = _plate_corner.agreeing_sides(
+            {side: [c for c in _corner_piece_candidates(chains, E, u, nrm, band, side) if -WALL_MAX_PX - 3 <= c[0] <= 8]
+             for side in (-1, 1)})
     if not boundary:
         return "no workpiece boundary found at the seam end (occluded or outside the image?)"
     bcurves = {}

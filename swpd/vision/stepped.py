@@ -163,8 +163,11 @@ def _web_face_beside(grey: np.ndarray, geo: _BandGeometry, lower: int) -> bool:
 
 
 #: the web's face: at least this wide (px) beside the crevice, and its level this different
-#: from the flange's (relative; bench tee-steel 0.43-0.85, lap / butt / S-curve sides <= 0.1)
-WEB_FACE_MIN_PX = 8.0
+#: from the flange's (relative; bench tee-steel 0.43-0.85, lap / butt / S-curve sides <= 0.1).
+#: 6 px, not 8: a small or far view's web face is ~9 px wide and its far edge blurred over a
+#: px or two (random cells, 768x576 sensors); a lap's face (1-2 px) or a V's bevels (a few px)
+#: lie inside the fitted band and leave the levels beside it equal
+WEB_FACE_MIN_PX = 6.0
 WEB_FACE_CONTRAST = 0.2
 
 
