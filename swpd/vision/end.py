@@ -354,8 +354,11 @@ def _fine_window(initial, settings: VisionSettings, shape):
     return wx0, wy0, wx1, wy1
 
 
-def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: VisionSettings, fine: bool = True) -> _End:
-    """Coarse step, the paper's fine step (``fine``; the EWP skips it) and the sub-pixel refinement."""
+def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: VisionSettings, fine: bool = True,
+                tack_span=None) -> _End:
+    """Coarse step, the paper's fine step (``fine``; the EWP skips it) and the sub-pixel refinement
+    (``tack_span``: two points along the seam between which a tack weld fills it, left out of the
+    band's fit, :mod:`.tack_end`)."""
     co = _coarse_step(grey, edges, chains_cache, seam, at_hi, settings, fine)
     if isinstance(co, _End):
         return co
@@ -371,7 +374,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
     end.pixel_swp = 0.5 * (pix[-1] + pix[1])
     end.factors["corners"] = {2: 1.0, 1: 0.85, 0: 0.7}[len(found)]
     # --- sub-pixel refinement --------------------------------------------------------------
-    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings)
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, tack_span=tack_span)
     if ref is None:
         end.swp = end.pixel_swp
         end.corners = [pix[-1], pix[1]]
@@ -767,9 +770,9 @@ def _boundary_lines(bcurves: dict, o, u, nrm):
     return beta
 
 
-def _band_patch(grey_f, o, u, nrm, hw: float, beta: dict, half_box: int):
+def _band_patch(grey_f, o, u, nrm, hw: float, beta: dict, half_box: int, tack_span=None):
     """The patch around ``o`` and the seam band's profile fitted inside the plates, before the
-    boundary; None when too few pixels or the fit fails."""
+    boundary (and not over ``tack_span``, a tack weld); None when too few pixels or the fit fails."""
     box = _pixels_box(grey_f.shape, o, half_box)
     if box is None:
         return None
@@ -780,7 +783,12 @@ def _band_patch(grey_f, o, u, nrm, hw: float, beta: dict, half_box: int):
     b_at = np.where(bside < 0, beta[-1][0] + beta[-1][1] * tu, beta[1][0] + beta[1][1] * tu)
     half_t = hw + 6.0
     ms = sg <= np.minimum(b_at, 0) - 2.5
-    ms &= (sg >= -20) & (np.abs(tu) <= half_t)
+    s_from = -20.0
+    if tack_span is not None:  # the band on both sides of the tack, as much of it as without one
+        s_a, s_b = sorted(float((np.asarray(p) - o) @ u) for p in tack_span)
+        ms &= (sg < s_a) | (sg > s_b)
+        s_from -= s_b - s_a
+    ms &= (sg >= s_from) & (np.abs(tu) <= half_t)
     if ms.sum() < 40:
         return None
     prof = _fit.fit_seam_profile(sg[ms], tu[ms], vals[ms], width0=2 * hw, centre0=0.0, curvature=True)
@@ -843,7 +851,7 @@ def _lap_edge(grey_f, o, u, nrm, half_box: int, edges: _TopEdgeFits, res: dict, 
     return edges.fit(sg2, tu2, vals2, LAP_TOP_EDGE_ACROSS_PX, (side,))[0].get(side, res[side])
 
 
-def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = False) -> _Refined | None:
+def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = False, tack_span=None) -> _Refined | None:
     """Sub-pixel seam band + top edge fits in a local frame at the initial SWP.
 
     ``light`` (the EWP): single steps only (no side-wall model), to save time."""
@@ -854,7 +862,9 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         return None
     # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
     half_box = 18 if light else 26
-    patch = _band_patch(grey_f, o, u, nrm, hw, beta, half_box)
+    if tack_span is not None:  # the patch reaches the band before the tack
+        half_box += int(math.ceil(float(np.linalg.norm(np.subtract(*tack_span)))))
+    patch = _band_patch(grey_f, o, u, nrm, hw, beta, half_box, tack_span)
     if patch is None:
         return None
     prof, ms = patch.prof, patch.ms

@@ -95,7 +95,8 @@ With ``vision.joint`` butt or v-groove declared, the plates' top edges may step 
 up to BUTT_MAX_JOG_PX (staggered plate ends, a tab): each corner is its own plate's.
 Second chances, taken only when the first attempt found no boundary at the SWP end and kept
 only when they give a confident end: the seam followed on past where its ridge component
-stops (:mod:`.seam_end`), then the soft edge maps, then a one-sided end (one plate ends on a
+stops (:mod:`.seam_end`), then across a tack weld to the open seam beyond it (:mod:`.tack_end`;
+the band's fit leaves the tack out), then the soft edge maps, then a one-sided end (one plate ends on a
 soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running out of the frame at both
 ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
@@ -106,7 +107,8 @@ out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
 :mod:`.stepped` (lap and tee geometry), :mod:`.occlusion`, :mod:`.confidence`, :mod:`.boundary`,
-:mod:`.seam_end`, :mod:`.one_sided`; this module: the detection record, closed seams, the entry points.
+:mod:`.seam_end`, :mod:`.tack_end`, :mod:`.plate_corner` (a small plate's corners inside the
+boundary search's corridor), :mod:`.one_sided`; this module: the detection record, closed seams, the entry points.
 
 A seam end (its point or a corner) within END_BORDER_MARGIN_PX of the image border is not
 located: the plate's edge there runs out of the frame (no EWP is reported; a SWP there is
@@ -142,6 +144,7 @@ from . import fit as _fit
 from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
 from . import seam_end as _seam_end
+from . import tack_end as _tack_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
     FIRST_PASS_DEPTH_MAD,
@@ -520,6 +523,12 @@ def _locate_swp_end(an: Analysis, seam: _Seam, swp_at_hi: bool, settings: Vision
             if alt.ok and alt.confidence >= settings.min_confidence:
                 end, seam = alt, longer
                 an.seam = seam
+    if not end.ok and end.reason.startswith(NO_BOUNDARY):
+        # a tack weld across the seam near its end: the open seam beyond it (:mod:`.tack_end`)
+        beyond = _tack_end.end_beyond_tack(grey, seam, swp_at_hi, settings, edges, cache)
+        if beyond is not None:
+            end, seam = beyond
+            an.seam = seam
     if not end.ok and end.reason.startswith(NO_BOUNDARY) and getattr(settings, "joint", "auto") not in ("lap", "tee"):
         # (not for a lap's or tee's analysis: a soft boundary's two sides differ by more than a
         # butt's top edges do, and the stepped-joint models took blurred butt joints for laps,
