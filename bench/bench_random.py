@@ -19,7 +19,10 @@ Definitions (a pair is what the daemon uses: it moves only when both images are 
 - *found*: a qualified pair reported ok in both images with both SWPs within WRONG_PX (5 px)
   of the truth; found % = found / qualified pairs.
 - *confident wrong*: a pair reported ok in both images with an image's SWP more than WRONG_PX
-  off (a qualified or an unqualified pair): the torch would go to the wrong place.
+  off (a qualified or an unqualified pair): the torch would go to the wrong place, unless the
+  daemon's stereo checks (``stereo.max_epipolar_px``, ``max_ray_gap_mm``, as ``swpd detect L R
+  --calib`` applies them) stop it; the bench says how many they stop. The detector's rule is
+  per image: a stopped pair still counts as confident wrong.
 - *loose*: found, but an image more than LOOSE_PX (1 px) off (counted, not failed).
 - 2D error median / p95: over the images of found pairs; 3D: the triangulated SWP against
   ``swp_camera_mm`` over found pairs.
@@ -51,7 +54,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from swpd.config import VisionSettings  # noqa: E402
+from swpd.config import StereoSettings, VisionSettings  # noqa: E402
 from swpd.sim import random_scene  # noqa: E402
 from swpd.stereo import calibration, triangulate  # noqa: E402
 from swpd.vision import detect_pair  # noqa: E402
@@ -70,6 +73,7 @@ class PairResult:
     err_mm: float | None
     tags: dict
     unqualified_reasons: list = field(default_factory=list)
+    stereo_refusal: str | None = None   # why the daemon's stereo checks refuse the pair (both ok)
 
     @property
     def answered(self) -> bool:
@@ -111,12 +115,13 @@ def run_one(seed: int, base, settings: VisionSettings, hint: bool, cache: Path |
         ok[side] = bool(det.ok)
         reasons[side] = det.reason
         err[side] = None if det.swp_px is None else float(np.hypot(*np.subtract(det.swp_px, truth["swp_px"][side])))
-    err_mm = None
+    err_mm = stereo_refusal = None
     if dl.ok and dr.ok:
         tri = triangulate.triangulate(cell.calib, dl.swp_px, dr.swp_px)
         err_mm = float(np.linalg.norm(tri.point_mm - np.asarray(truth["swp_camera_mm"])))
+        stereo_refusal = triangulate.check(tri, StereoSettings())
     res = PairResult(seed, bool(truth["qualified"]), ok, err, reasons, err_mm, truth["cell"],
-                     truth["unqualified_reasons"])
+                     truth["unqualified_reasons"], stereo_refusal)
     return res, (left, right, truth, dl, dr)
 
 
@@ -190,6 +195,10 @@ def report(results: list[PairResult], label: str) -> None:
     print(f"found (both images ok, within {WRONG_PX:g} px): {_pct(len(found), len(qual))}")
     print(f"confident wrong (ok in both, an image > {WRONG_PX:g} px off): {len(wrong)}"
           + (f"  seeds {[r.seed for r in wrong]}" if wrong else ""))
+    stopped = [r for r in wrong if r.stereo_refusal]
+    print(f"  of them stopped by the daemon's stereo checks (epipolar, ray gap): {len(stopped)}; "
+          f"would move the torch: {len(wrong) - len(stopped)}")
+    print(f"found but refused by the stereo checks: {sum(1 for r in found if r.stereo_refusal)}")
     print(f"loose (found, an image > {LOOSE_PX:g} px off): {len(loose)}")
     print(f"2D error over found images: median {_q(errs, 50):.3f} px, p95 {_q(errs, 95):.3f} px (n={len(errs)})")
     print(f"3D error over found pairs: median {_q(mm, 50):.3f} mm, p95 {_q(mm, 95):.3f} mm (n={len(mm)})")
