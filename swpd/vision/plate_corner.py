@@ -38,7 +38,7 @@ def corner_pieces(chain: np.ndarray) -> list[np.ndarray]:
     for i, (x, y) in enumerate(pts.tolist()):
         index.setdefault((x, y), i)
     cuts = sorted({index[(int(x), int(y))] for x, y in poly if (int(x), int(y)) in index} | {0, len(chain) - 1})
-    return [chain[a : b + 1] for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    return [chain[a : b + 1] for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
 
 def piece_from_seam(chain: np.ndarray, crossing: Callable, tau_of: Callable, hw: float):

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import seam_end as _seam_end
-from .fit import fast_median
 
 #: The longest interruption (px along the seam) taken for a tack: ~25 mm at 1.4 px/mm, the
 #: Canny region reaches 60 px beyond the seam's points and the boundary search 14 px more
@@ -79,7 +78,7 @@ def _reference(grey, curve, s_end: float, hw: float):
     depth = float(np.nanmedian(depths)) if np.isfinite(depths).any() else float("nan")
     if not np.isfinite(depth) or depth <= 0 or len(levels) < 3:
         return None
-    return depth, np.array([fast_median(np.array(v)) for v in zip(*levels)])
+    return depth, np.median(np.array(levels), axis=0)
 
 
 def bridge_tack(grey: np.ndarray, curve, s_end: float, hw: float) -> TackBridge | None:
