@@ -32,8 +32,11 @@ def test_seam_end_beyond_a_tack_is_located():
 
 
 def test_no_bridge_where_the_plates_end():
-    # the ridge ends at the boundary: walking on leaves the plates (the table beside), no tack
+    # the ridge ends at the boundary: walking on leaves the plates (the table beside), no tack -
+    # even where a dark slot in the table runs on in line with the seam
     img, truth = butt_joint(**G)
+    x_swp, y = int(round(truth["swp"][0])), int(round(truth["swp"][1]))
+    img[y - 1 : y + 2, x_swp + 6 : x_swp + 60] = 20
     from swpd.vision.fit import fit_curve
 
     xs = np.arange(200.0, truth["swp"][0] - 1.0)
