@@ -164,10 +164,9 @@ def _web_face_beside(grey: np.ndarray, geo: _BandGeometry, lower: int) -> bool:
 
 #: the web's face: at least this wide (px) beside the crevice, and its level this different
 #: from the flange's (relative; bench tee-steel 0.43-0.85, lap / butt / S-curve sides <= 0.1).
-#: 6 px, not 8: a small or far view's web face is ~9 px wide and its far edge blurred over a
-#: px or two (random cells, 768x576 sensors); a lap's face (1-2 px) or a V's bevels (a few px)
-#: lie inside the fitted band and leave the levels beside it equal
-WEB_FACE_MIN_PX = 6.0
+#: (6 px would take a small or far view's ~9 px face, random dev 1059 left, but auto mode then
+#: inferred tees on dark lines beside other surfaces: dev 1198 left, 1299 right, 59 / 253 px off)
+WEB_FACE_MIN_PX = 8.0
 WEB_FACE_CONTRAST = 0.2
 
 
