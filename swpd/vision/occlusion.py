@@ -10,6 +10,7 @@ import numpy as np
 
 from . import edge_track as _edge_track
 from . import fit as _fit
+from . import silhouette as _silhouette
 
 #: How far (px) along the boundary from the SWP the occlusion test looks for the plate's corner
 #: (shorter walks accept more shifted views of occluded-s-curve-steel but let confident wrong
@@ -43,6 +44,9 @@ COVERED_LINE_FACTOR = 0.05
 COVERED_LEVEL_SHARE = 0.2
 #: ... reached within this many samples (2 px each) from the beyond's level
 COVERED_STEP_SAMPLES = 4
+#: Only a crisp edge on the line past the corner is an occluder's silhouette: a ramp (a table's
+#: shading or broad streak along the line) is not (:mod:`.silhouette`)
+CRISP_SILHOUETTE_TEST = True
 
 
 def _plate_corner_index(vin: np.ndarray, plate: float, mid: float) -> int | None:
@@ -160,6 +164,8 @@ def _walk_verdict(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, vin: 
                 continue
             best = max(best, float(_fit.fast_median(step[ok_k])))
         rest = min(best, float(_fit.fast_median(np.abs(tail_in - tail_out))))
+        if CRISP_SILHOUETTE_TEST:
+            rest = min(rest, _silhouette.crisp_step(grey_f, tail, u_out, sign).crisp)
     else:
         rest = float(_fit.fast_median(np.abs(tail_in - tail_out)))
     ratio = rest / contrast
