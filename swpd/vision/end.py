@@ -20,6 +20,7 @@ from ..config import VisionSettings
 from . import confidence as _conf
 from . import corners as _corners
 from . import edges as _edges
+from . import edge_slope as _edge_slope
 from . import faint_edge as _faint
 from . import fit as _fit
 from .occlusion import _boundary_ends_at_plate
@@ -488,7 +489,8 @@ def _apply_refinement(end: _End, ref: _Refined, co: _Coarse, settings: VisionSet
         end.factors["faint_edge"] = _faint.FAINT_EDGE_ONE_VIEW
         end.reason = ("one plate's top edge is too faint to measure a step against (the other's line is used "
                       "for both): a stereo pair's other view must show the plates' edges meeting at the seam")
-    occ_side = {sd: _boundary_ends_at_plate(grey_f, ref.corners_plain[0 if sd < 0 else 1], ref.bdirs[sd], co.u) for sd in (-1, 1)}
+    occ_side = {sd: _edge_slope.occlusion_walks(_boundary_ends_at_plate, grey_f, ref.corners_plain[0 if sd < 0 else 1],
+                                                (ref.bdirs[sd], (ref.bdirs_coarse or {}).get(sd)), co.u) for sd in (-1, 1)}
     occ = min(occ_side.values())
     if faint is not None:  # a faint edge's walk measures the plate's texture
         occ = occ_side[-faint]
@@ -615,6 +617,7 @@ class _TopEdgeFits:
     prof: object  # the band's profile fit (_fit.fit_seam_profile)
     edges_off: float  # the samples start this far (px) from the band's centre
     light: bool  # the EWP: single steps only
+    at_coarse_slope: bool = False  # each line held parallel to its side's coarse boundary (:mod:`.edge_slope`)
 
     def fit(self, sg, tu, vals, across: float, sides=(-1, 1)):
         """The top edge line of each of ``sides`` fitted over ``across`` px beside the band, and
@@ -635,7 +638,8 @@ class _TopEdgeFits:
             m, delta = masks[side], deltas[side]
             if m.sum() < 20:
                 continue
-            st = _fit.fit_step_edge(delta[m], tu[m], vals[m], b0=0.0, double=not self.light, noise=prof.rms)
+            st = _fit.fit_step_edge(delta[m], tu[m], vals[m], b0=0.0, double=not self.light, noise=prof.rms,
+                                    slope=0.0 if self.at_coarse_slope else None)
             if st is None:
                 continue
             if not self.light and TOP_EDGE_STRIP_OUT_PX > TOP_EDGE_OUT_PX:
@@ -694,6 +698,8 @@ class _Refined:
     blurs: tuple | None  # the band's two edge blurs (narrow bands only)
     corners_plain: list  # the corners from the plain (not strip) top-edge fits
     geo: _BandGeometry
+    #: side -> the coarse boundary's direction away from the seam (:func:`_edge_slope.walk_directions`)
+    bdirs_coarse: dict | None = None
 
 
 @dataclass
@@ -856,6 +862,8 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     # above the lower plate: its top edge is displaced along the seam by the step's height.
     two_sides = len(set(id(v) for v in res.values())) == 2
     jog = float(abs(res[1][0] - res[-1][0])) if two_sides else 0.0
+    if two_sides and jog > STEP_JOG_PX and _edge_slope.JOG_AT_COARSE_SLOPE:
+        jog = _edge_slope.jog_at_coarse_slope(edges, patch.sg, patch.tu, patch.vals, TOP_EDGE_ACROSS_PX, jog)
     sg, tu, vals = patch.sg[ms], patch.tu[ms], patch.vals[ms]
     # (only narrow bands are judged by their edge blurs: see the ``band`` factor)
     blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg, tu, vals, prof)
@@ -867,7 +875,7 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         # one. Fitted for the lower side only, once _stepped_swp knows it.
         geo.lap_edge = functools.partial(_lap_edge, grey_f, o, u, nrm, half_box, edges, res)
     return _Refined(swp, [cw[-1], cw[1]], qual.fit, qual.contrast, qual.symmetry, (2 if two_sides else 1), bdirs, jog, wfit,
-                    blurs, [cw_plain[-1], cw_plain[1]], geo)
+                    blurs, [cw_plain[-1], cw_plain[1]], geo, _edge_slope.coarse_directions(beta, u, nrm))
 
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:

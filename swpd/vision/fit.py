@@ -461,7 +461,7 @@ class StepEdge:
 
 
 def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 0.0, double: bool = True, noise: float = 0.0,
-                  strip: bool = False) -> StepEdge | None:
+                  strip: bool = False, slope: float | None = None) -> StepEdge | None:
     """Fit a blurred step along s (levels level_in for s < b(t), level_out beyond) to pixel samples.
 
     With ``double`` a second step (a side wall below the top edge) ``height`` px further is fitted
@@ -470,7 +470,8 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     + 0.5 (``noise`` = the expected RMS of a good fit; 0 always tries). ``strip``: always try it
     and keep it when it lowers the cost by 10 % with a second step within STRIP_MAX_PX (a narrow
     strip beyond the edge - the visible side wall, the cast shadow on the table - that the
-    texture noise hides from the RMS test). Returns None when there are too few samples.
+    texture noise hides from the RMS test). ``slope``: the edge's slope b1 held at that value
+    (:mod:`.edge_slope`). Returns None when there are too few samples.
     """
     s = np.asarray(s, np.float64).ravel()
     t = np.asarray(t, np.float64).ravel()
@@ -484,7 +485,9 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
 
     lo1 = np.array([-50, -50, 0.3, b0 - 5, -3.0, -20.0, -20.0])
     hi1 = np.array([320, 320, 4.0, b0 + 5, 3.0, 20.0, 20.0])
-    p1, cost1 = stepfit.fit(stepfit.MODEL_STEP, [P0, T0, 0.8, b0, 0.0, 0.0, 0.0], lo1, hi1, s, t, v)
+    if slope is not None:
+        lo1[4] = hi1[4] = slope  # (lo == hi: held)
+    p1, cost1 = stepfit.fit(stepfit.MODEL_STEP, [P0, T0, 0.8, b0, 0.0 if slope is None else slope, 0.0, 0.0], lo1, hi1, s, t, v)
     best = StepEdge(np.array([p1[3], p1[4]]), 0.0, float(p1[0]), float(p1[1]), float(p1[1]), float(p1[2]), float(np.sqrt(cost1 / len(v))), len(v), False)
     if not double or (not strip and best.rms <= 1.5 * noise + 0.5):
         return best
