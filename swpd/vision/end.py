@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from ..config import VisionSettings
+from . import band_run_on as _run_on
 from . import confidence as _conf
 from . import corners as _corners
 from . import edges as _edges
@@ -350,6 +351,10 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
             return failed
     _agreement_factors(end, co.initial, settings, grey)
     end.confidence = float(np.prod(list(end.factors.values())))
+    run_on = _run_on.band_run_on(grey, end.swp, co.u, co.hw)
+    if run_on.runs_on:
+        return _End(False, f"the seam's dark band runs on past its end to the image border {run_on.border_px:.0f} px "
+                    "away (a line leaving the frame, not a seam end)", initial=co.initial)
     return _inside_image(end, grey.shape)
 
 
@@ -533,11 +538,12 @@ def _stepped_end(end: _End, ref: _Refined, co: _Coarse, occ_side: dict, joint: s
             if end.factors["flange"] < 0.5:
                 end.reason = (f"tee joint: the flange's side is not clear, the two sides' top edges meet "
                               f"the crevice {d_alt:.2f} px apart")
-    end.factors["fit"] = float(np.clip(np.sqrt(geo.q_band * geo.q_side[lower]) * 1.15, 0, 1))
     # the crevice's edges against the noise (beside a tee's dark web face the band is
     # shallow below its darker side, but each edge is a clear step) and the lower
     # plate's top edge: the other side's "boundary" is not used
     prof = geo.prof
+    band_contrast = max(min(prof.level_neg, prof.level_pos) - prof.level_gap, 1e-3)
+    end.factors["fit"] = _conf.stepped_fit_factor(prof.rms, band_contrast, geo.res[lower][2].rms, geo.conts[lower], geo.noise)
     edge_contrast = min(abs(prof.level_neg - prof.level_gap), abs(prof.level_pos - prof.level_gap))
     end.factors["contrast"] = float(np.clip(min(edge_contrast * max(ref.wfit, 1.0), geo.conts[lower])
                                             / (6 * geo.noise + 1e-3), 0, 1))
@@ -578,7 +584,8 @@ def _agreement_factors(end: _End, initial, settings: VisionSettings, grey) -> No
     d_fine = float(np.linalg.norm(end.swp - end.pixel_swp))
     d_coarse = float(np.linalg.norm(end.swp - initial))
     half_win = 0.5 * min(ww, wh)
-    end.factors["agree"] = float(np.exp(-((d_fine / 5.0) ** 2)) * np.clip(1.2 - d_coarse / half_win, 0, 1))
+    step = end.jog if getattr(settings, "joint", "auto") in ("lap", "tee") else 0.0
+    end.factors["agree"] = float(_conf.fine_agreement(d_fine, step) * np.clip(1.2 - d_coarse / half_win, 0, 1))
     bx = _pixels_box(grey.shape, end.swp, 6)
     if bx is not None:
         patch = grey[bx[1] : bx[3], bx[0] : bx[2]]

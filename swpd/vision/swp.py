@@ -28,12 +28,14 @@ Confidence (0..1) is the product of independent factors, each 1 when all is well
 - ``fit``: residual RMS of the sub-pixel fits relative to the seam's and boundary's contrast
   (a wrong model -> lower), ``exp(-(r/contrast / k)^2)`` per fit (k = 0.18 for the seam band,
   0.12 for the boundary steps), their geometric mean; r is the part of the RMS the image's
-  noise does not explain (:mod:`.confidence`);
+  noise does not explain (:mod:`.confidence`; a lap / tee's: the band's and the lower plate's);
 - ``soft_boundary`` (0.8, present only then): the boundary was found on a second-chance edge
   map of gradient ramps (:mod:`.boundary`: defocus, rounded edges, low contrast);
 - ``contrast``: the seam's depth and the boundary's step against the image noise;
-- ``agree``: the fine (pixel-level corner) result and the sub-pixel result agree, and the final
-  SWP lies well inside the window around the coarse one (coarse/fine agreement);
+- ``agree``: the fine (pixel-level corner) result and the sub-pixel result agree (a lap / tee:
+  less half the plates' step, which the paper's corner midpoint lies off the lower plate's SWP
+  by construction), and the final SWP lies well inside the window around the coarse one
+  (coarse/fine agreement);
 - ``corners``: both corners found by the paper's detector (one: 0.85, none: 0.7);
 - ``symmetry``: the two corners straddle the seam centre line at its width;
 - ``saturation``: share of saturated pixels near the SWP (reflective material), 1 - 4x share;
@@ -101,7 +103,9 @@ ends (a fixture slot) is never the seam; when the best line has no boundary at i
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
 tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
-edges meet at the seam, makes such a view confident. ``vision.swp_end`` in-view: when the larger-x end runs
+edges meet at the seam, makes such a view confident. A dark band that runs on from the located
+end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
+``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
