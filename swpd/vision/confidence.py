@@ -59,6 +59,11 @@ def fine_agreement(d_fine_px: float, step_px: float = 0.0) -> float:
     step's displaced along the seam by the step's height, so their midpoint lies about half the
     step off the lower plate's SWP by construction (random cell seed 1029: a 4.5 px lap step,
     the SWP 0.1 px off the truth and 4.2 px off the midpoint, refused at 0.50). A lap SWP moved
-    off the midpoint while the step is small (a misfitted lower edge) still counts in full."""
+    off the midpoint while the step is small (a misfitted lower edge) still counts in full.
+    The expected offset is along the seam and about half the step long; its length taken off
+    the distance (the triangle inequality) is the least disagreement the two results can have.
+    Splitting the distance along / across the seam instead also counts the paper's corners
+    straddling the crevice and the step's face (not modelled here) and refused right laps
+    (seed 1033 right view: 0.14 px off, 2.3 px across the midpoint)."""
     d = max(d_fine_px - 0.5 * max(step_px, 0.0), 0.0)
     return math.exp(-((d / AGREE_SCALE_PX) ** 2))
