@@ -140,6 +140,10 @@ class _End:
     factors: dict = field(default_factory=dict)
     confidence: float = 0.0
     jog: float = 0.0  # offset (px) of the two plates' top edges at the seam (see STEP_JOG_PX)
+    #: a lap / tee end's ``fit`` and ``agree`` factors by the strict rules (the fits' plain
+    #: qualities, the noise not taken off; no step discount): what an inferred joint is judged
+    #: by (:mod:`.joint_evidence`)
+    strict: dict = field(default_factory=dict)
 
 
 def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
@@ -544,6 +548,7 @@ def _stepped_end(end: _End, ref: _Refined, co: _Coarse, occ_side: dict, joint: s
     prof = geo.prof
     band_contrast = max(min(prof.level_neg, prof.level_pos) - prof.level_gap, 1e-3)
     end.factors["fit"] = _conf.stepped_fit_factor(prof.rms, band_contrast, geo.res[lower][2].rms, geo.conts[lower], geo.noise)
+    end.strict["fit"] = float(np.clip(np.sqrt(geo.q_band * geo.q_side[lower]) * 1.15, 0, 1))
     edge_contrast = min(abs(prof.level_neg - prof.level_gap), abs(prof.level_pos - prof.level_gap))
     end.factors["contrast"] = float(np.clip(min(edge_contrast * max(ref.wfit, 1.0), geo.conts[lower])
                                             / (6 * geo.noise + 1e-3), 0, 1))
@@ -586,6 +591,8 @@ def _agreement_factors(end: _End, initial, settings: VisionSettings, grey) -> No
     half_win = 0.5 * min(ww, wh)
     step = end.jog if getattr(settings, "joint", "auto") in ("lap", "tee") else 0.0
     end.factors["agree"] = float(_conf.fine_agreement(d_fine, step) * np.clip(1.2 - d_coarse / half_win, 0, 1))
+    if step > 0:
+        end.strict["agree"] = float(_conf.fine_agreement(d_fine) * np.clip(1.2 - d_coarse / half_win, 0, 1))
     bx = _pixels_box(grey.shape, end.swp, 6)
     if bx is not None:
         patch = grey[bx[1] : bx[3], bx[0] : bx[2]]

@@ -15,6 +15,9 @@ who knows the workpiece is a lap sets ``vision.joint: lap``, which asks for one 
 
 Not told apart yet: a butt joint staggered at the seam's OTHER end is inferred a lap as before
 (random cell seed 1057: its right view's lap SWP 10 px off, refused by the occlusion factor only).
+
+An inferred lap or tee (auto mode) is also judged by the strict rules of the butt joint's factors
+(the fits' plain qualities, no step discount of the corner agreement): :func:`inferred_confident`.
 """
 
 from __future__ import annotations
@@ -51,3 +54,24 @@ def lap_step_evidence(swp_jog_px: float, ewp_jog_px: float | None, step_px: floa
                "other: not one lap's step at both ends (a butt joint's staggered plate ends / tab?); set vision.joint")
         return LapEvidence(False, swp_jog_px, ewp_jog_px, why)
     return LapEvidence(True, swp_jog_px, ewp_jog_px, "")
+
+
+
+def inferred_confident(confidence: float, factors: dict, strict: dict, min_confidence: float) -> bool:
+    """Is a lap / tee analysis that auto mode tried (the joint not declared) confident with its
+    factors by the strict rules (``strict``: factor -> value) in place of the joint's own?
+
+    A declared lap or tee is judged by the residual the image noise does not explain
+    (:func:`.confidence.stepped_fit_factor`) and its SWP's distance to the paper's corner midpoint
+    less half the step (:func:`.confidence.fine_agreement`). An inferred one must show its joint
+    more strongly: with those, clutter beside a butt joint passed as a tee (random cell seed 1162:
+    a butt refused for a 5.4 px step, "analysed as a tee" 166 px off at 0.63; 0.52 with the plain
+    fit, refused with the undiscounted agree). The pair's other view is then analysed as the
+    inferred joint, as declared."""
+    strict_conf = confidence
+    for name, value in strict.items():
+        own = factors.get(name)
+        if own is None or own <= 0.0:
+            continue
+        strict_conf *= value / own
+    return strict_conf >= min_confidence

@@ -284,6 +284,8 @@ class Analysis:
     # (:mod:`.joint_evidence`)
     swp_jog_px: float = 0.0
     ewp_jog_px: float | None = None
+    # a lap / tee SWP's fit and agree factors by the strict rules (:mod:`.joint_evidence`)
+    strict_factors: dict = field(default_factory=dict)
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -338,7 +340,8 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     for alt in alts:
         an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
                                 replace(settings, joint=alt), reference_px, t0)
-        if an_alt.detection.ok:
+        if an_alt.detection.ok and _joint_evidence.inferred_confident(
+                an_alt.detection.confidence, an_alt.detection.factors, an_alt.strict_factors, settings.min_confidence):
             lap = _joint_evidence.lap_step_evidence(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
             if alt != "lap" or lap.shown:
                 break
@@ -569,6 +572,7 @@ def _report_ends(an: Analysis, end: _End, ewp: _End, cv: _fit.Curve, seam: _Seam
     """The located SWP (and EWP) into the detection: points, factors, confidence and reason."""
     det = an.detection
     an.swp_jog_px = end.jog
+    an.strict_factors = dict(end.strict)
     an.ewp_jog_px = ewp.jog if ewp.ok and ewp.swp is not None else None
     if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
         det.ewp_px = _tup(ewp.swp)

@@ -16,6 +16,7 @@ from swpd.stereo import calibration
 from swpd.vision import confidence as conf
 from swpd.vision import detect_pair
 from swpd.vision.band_run_on import band_run_on
+from swpd.vision.joint_evidence import inferred_confident
 
 ROOT = Path(__file__).resolve().parents[2]
 #: random cells (dev seeds): a dark lap (plates ~44 DN, noise ~4.7 DN) located 0.1 px off
@@ -24,6 +25,8 @@ DARK_LAP_SEED = 1033
 STEPPED_LAP_SEED = 1029
 #: a lap cell whose seam search takes a wire leaving the top of the frame (550 px off the SWP)
 WIRE_AT_BORDER_SEED = 1079
+#: a butt cell whose left view, refused for a step, auto mode looks at as a tee: clutter 166 px off
+CLUTTER_AS_TEE_SEED = 1162
 
 
 def test_stepped_fit_factor_is_one_when_the_residuals_are_the_noise():
@@ -45,6 +48,14 @@ def test_fine_agreement_discounts_half_the_step_only():
     # a lap SWP moved off the midpoint while the step is small counts in full
     assert conf.fine_agreement(4.2, 0.3) < 0.55
     assert conf.fine_agreement(1.0, 4.0) == 1.0
+
+
+def test_an_inferred_joint_is_judged_by_the_strict_factors():
+    factors = {"fit": 0.63, "agree": 1.0, "corners": 1.0}
+    assert inferred_confident(0.63, factors, {}, 0.5)                        # a butt's: as it is
+    assert inferred_confident(0.63, factors, {"fit": 0.52}, 0.5)
+    assert not inferred_confident(0.63, factors, {"fit": 0.52, "agree": 0.9}, 0.5)
+    assert inferred_confident(0.63, {"agree": 1.0}, {"fit": 0.1}, 0.5)       # no such factor: ignored
 
 
 def _line_image(shape, table, line_level, p0, p1, width, plate=None, noise=2.0, seed=0):
@@ -114,5 +125,14 @@ def test_lap_located_right_is_answered(seed):
 def test_a_wire_leaving_the_frame_is_not_a_seam_end():
     cell, r = _cell(WIRE_AT_BORDER_SEED)
     dets = detect_pair(r.left, r.right, replace(VisionSettings(), joint="lap"), cell.calib)
+    for side, (ok, err, reason) in _errors(dets, r.truth).items():
+        assert not ok or (err is not None and err <= 5.0), (side, err, reason)
+
+
+@pytest.mark.slow
+def test_clutter_beside_a_stepped_butt_is_not_inferred_a_tee():
+    cell, r = _cell(CLUTTER_AS_TEE_SEED)
+    assert cell.tags["joint"] == "butt"
+    dets = detect_pair(r.left, r.right, VisionSettings(), cell.calib)
     for side, (ok, err, reason) in _errors(dets, r.truth).items():
         assert not ok or (err is not None and err <= 5.0), (side, err, reason)
