@@ -28,12 +28,14 @@ Confidence (0..1) is the product of independent factors, each 1 when all is well
 - ``fit``: residual RMS of the sub-pixel fits relative to the seam's and boundary's contrast
   (a wrong model -> lower), ``exp(-(r/contrast / k)^2)`` per fit (k = 0.18 for the seam band,
   0.12 for the boundary steps), their geometric mean; r is the part of the RMS the image's
-  noise does not explain (:mod:`.confidence`);
+  noise does not explain (:mod:`.confidence`; a lap / tee's: the band's and the lower plate's);
 - ``soft_boundary`` (0.8, present only then): the boundary was found on a second-chance edge
   map of gradient ramps (:mod:`.boundary`: defocus, rounded edges, low contrast);
 - ``contrast``: the seam's depth and the boundary's step against the image noise;
-- ``agree``: the fine (pixel-level corner) result and the sub-pixel result agree, and the final
-  SWP lies well inside the window around the coarse one (coarse/fine agreement);
+- ``agree``: the fine (pixel-level corner) result and the sub-pixel result agree (a lap / tee:
+  less half the plates' step, which the paper's corner midpoint lies off the lower plate's SWP
+  by construction), and the final SWP lies well inside the window around the coarse one
+  (coarse/fine agreement);
 - ``corners``: both corners found by the paper's detector (one: 0.85, none: 0.7);
 - ``symmetry``: the two corners straddle the seam centre line at its width;
 - ``saturation``: share of saturated pixels near the SWP (reflective material), 1 - 4x share;
@@ -102,7 +104,9 @@ ends (a fixture slot) is never the seam; when the best line has no boundary at i
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
 tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
-edges meet at the seam, makes such a view confident. ``vision.swp_end`` in-view: when the larger-x end runs
+edges meet at the seam, makes such a view confident. A dark band that runs on from the located
+end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
+``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
 
 Stages: :mod:`.seam` (seam finding), :mod:`.end` (one seam end: coarse, fine, sub-pixel),
@@ -283,6 +287,8 @@ class Analysis:
     # (:mod:`.joint_evidence`)
     swp_jog_px: float = 0.0
     ewp_jog_px: float | None = None
+    # a lap / tee SWP's fit and agree factors by the strict rules (:mod:`.joint_evidence`)
+    strict_factors: dict = field(default_factory=dict)
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -337,7 +343,8 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     for alt in alts:
         an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
                                 replace(settings, joint=alt), reference_px, t0)
-        if an_alt.detection.ok:
+        if an_alt.detection.ok and _joint_evidence.inferred_confident(
+                an_alt.detection.confidence, an_alt.detection.factors, an_alt.strict_factors, settings.min_confidence):
             lap = _joint_evidence.lap_step_evidence(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
             if alt != "lap" or lap.shown:
                 break
@@ -574,6 +581,7 @@ def _report_ends(an: Analysis, end: _End, ewp: _End, cv: _fit.Curve, seam: _Seam
     """The located SWP (and EWP) into the detection: points, factors, confidence and reason."""
     det = an.detection
     an.swp_jog_px = end.jog
+    an.strict_factors = dict(end.strict)
     an.ewp_jog_px = ewp.jog if ewp.ok and ewp.swp is not None else None
     if ewp.ok and ewp.swp is not None and ewp.confidence >= 0.3:
         det.ewp_px = _tup(ewp.swp)
