@@ -14,6 +14,7 @@ the table, either polarity). In each region the ridge map is thresholded against
 own ridge statistics (the plate's texture), and a candidate line must
 
 - be long and thin, as in the main search, and deep against the region's noise;
+- have the region on both sides (a dark line along a plate's outline has the table on one);
 - divide the region: run over at least SPAN_SHARE of the region's chord along the line (a
   butt joint's seam runs from the workpiece's outline to its outline, or out of the image; a
   scratch, a rust streak or a mark on a plate does not);
@@ -46,6 +47,11 @@ MIN_DEPTH = 5.0
 #: The region's pixel threshold: this many MADs above its ridge median, at least MIN_STEP grey
 PIXEL_MAD = 3.0
 MIN_STEP = 3.0
+#: A seam has its region on both sides: at SIDE_PX (half-resolution px) across the line, on both
+#: sides, for this share of its pixels (a plate's outline - a burr's or a shadow's dark line along
+#: the plate's edge - has the table on one side)
+BOTH_SIDES_SHARE = 0.8
+SIDE_PX = 4.0
 #: The region's chord is measured over region pixels this close (half-resolution px) to the line's axis
 CHORD_BAND_PX = 2.0
 
@@ -96,7 +102,8 @@ def _best_line_in_region(region: _plate_region.PlateRegion, rm: _seam._RidgeMap,
         return None
     score = _line_scores(comps, grey.shape, settings, med + max(REGION_DEPTH_MAD * mad, MIN_DEPTH))
     for lb in np.flatnonzero(score > 0):
-        if _span_share(comps, int(lb), region.mask) < SPAN_SHARE:
+        if _span_share(comps, int(lb), region.mask) < SPAN_SHARE or \
+                _both_sides_share(comps, int(lb), region.mask) < BOTH_SIDES_SHARE:
             score[lb] = 0
     lb = int(np.argmax(score))
     if score[lb] <= 0:
@@ -117,6 +124,21 @@ def _line_scores(c: _seam._Components, shape, settings: VisionSettings, min_mean
     score[c.sw / c.a < min_mean_ridge] = 0
     score[_seam._runs_out_at_both_ends(c.lab, c.xs, c.ys, c.mx, c.my, c.cxx, c.cyy, c.cxy, shape, score > 0)] = 0
     return score
+
+
+def _both_sides_share(c: _seam._Components, lb: int, region_mask: np.ndarray) -> float:
+    """The share of the line's pixels with region pixels SIDE_PX across the line on both sides."""
+    theta = 0.5 * np.arctan2(2 * c.cxy[lb], c.cxx[lb] - c.cyy[lb])
+    nrm = np.array([-np.sin(theta), np.cos(theta)])
+    m = c.lab == lb
+    px, py = c.xs[m] / 2, c.ys[m] / 2
+    h, w = region_mask.shape
+    inside = np.ones(len(px), bool)
+    for sgn in (-1, 1):
+        qx = np.clip(np.round(px + sgn * SIDE_PX * nrm[0]), 0, w - 1).astype(np.intp)
+        qy = np.clip(np.round(py + sgn * SIDE_PX * nrm[1]), 0, h - 1).astype(np.intp)
+        inside &= region_mask[qy, qx] > 0
+    return float(inside.mean()) if len(inside) else 0.0
 
 
 def _span_share(c: _seam._Components, lb: int, region_mask: np.ndarray) -> float:

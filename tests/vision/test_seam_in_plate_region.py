@@ -88,3 +88,17 @@ def test_the_fallback_is_not_used_for_a_declared_lap():
     img, _ = dark_plate_on_slotted_table()
     seam, _ = vseam._find_seam(img, replace(VisionSettings(), joint="lap"))
     assert seam is None
+
+
+def test_a_dark_line_along_the_plates_outline_is_no_seam():
+    # a burr's or shadow's dark line along one long edge of a seamless plate: the table on one side
+    img, truth = butt_joint(**GEOMETRY, plate_a=50.0, plate_b=50.0, gap_level=50.0, table=120.0)
+    p0, d = truth["swp"], truth["seam_dir"]
+    nrm = np.array([-d[1], d[0]])
+    edge = 1.5 + GEOMETRY["plate_width"] - 1.5   # just inside plate_a's outer edge
+    a, b = p0 + edge * nrm, p0 + edge * nrm + GEOMETRY["length"] * d
+    canvas = img.copy()
+    cv2.line(canvas, tuple(int(round(v)) for v in a), tuple(int(round(v)) for v in b), 25, 3)
+    canvas = _with_slots(canvas, _plates_mask())
+    seam, _ = seam_search_local.find_seam_in_plates(canvas, VisionSettings())
+    assert seam is None
