@@ -15,10 +15,12 @@ own ridge statistics (the plate's texture), and a candidate line must
 
 - be long and thin, as in the main search, and deep against the region's noise;
 - have the region on both sides (a dark line along a plate's outline has the table on one);
-- divide the region: run over at least SPAN_SHARE of the region's chord along the line (a
+- divide the region into two wide parts (each reaching PLATE_WIDTH_SHARE of the line's
+  length across it) and run over at least SPAN_SHARE of the region's chord along the line (a
   butt joint's seam runs from the workpiece's outline to its outline, or out of the image; a
   scratch, a rust streak or a mark on a plate does not);
-- not run out of the image at both ends.
+- not run out of the image at both ends, nor be one of a periodic row of parallel lines (a
+  ruler's ticks where the ruler touches the plates: :mod:`.clutter`).
 
 A slot, a wire or a streak of texture lies on the table on the closing (the closing fills
 it to the table's level), in no region: it can never be the seam here.
@@ -32,6 +34,7 @@ import cv2
 import numpy as np
 
 from ..config import VisionSettings
+from . import clutter as _clutter
 from . import fit as _fit
 from . import plate_region as _plate_region
 from . import seam as _seam
@@ -52,6 +55,12 @@ MIN_STEP = 3.0
 #: the plate's edge - has the table on one side)
 BOTH_SIDES_SHARE = 0.8
 SIDE_PX = 4.0
+#: ... and each plate is wide: the region reaches at least this share of the line's length across
+#: it on both sides (two plates of a butt joint, 0.12 for long 60 mm strips joined over 500 mm;
+#: a ruler's printed line along its middle, 0.03: random cell 1159)
+PLATE_WIDTH_SHARE = 0.08
+#: The seam's points are its line's pixels at least this share of its depth (90th percentile) deep
+LINE_CORE_SHARE = 0.5
 #: The region's chord is measured over region pixels this close (half-resolution px) to the line's axis
 CHORD_BAND_PX = 2.0
 
@@ -82,6 +91,11 @@ def find_seam_in_plates(grey: np.ndarray, settings: VisionSettings) -> tuple[_se
         return None, "no seam: no long thin dark line in the image, none dividing a plate region either"
     pts, wts = _seam._seam_pixels(best.comps, best.pix, best.label, rm.half, 2)
     depth = float(_fit.fast_quantile(wts, 90))
+    # the line's pixels at half its depth and more: the region's low threshold also takes the
+    # blurred flanks, which widen the seam's half-width (the end steps' band model starts from it)
+    core = wts >= LINE_CORE_SHARE * depth
+    if core.sum() >= 0.5 * len(wts):
+        pts, wts = pts[core], wts[core]
     if _seam._encloses_hole(best.comps, best.label):
         return _seam._closed_seam(pts, wts, depth, 2, float(settings.max_seam_width_px)), ""
     return _seam._open_seam(pts, wts, depth, best.ridge, best.pix, settings, 2)
@@ -123,6 +137,12 @@ def _line_scores(c: _seam._Components, shape, settings: VisionSettings, min_mean
     score[(c.area < 40) | (c.length < 24) | (c.width > max_w) | (c.length < 5 * c.width)] = 0
     score[c.sw / c.a < min_mean_ridge] = 0
     score[_seam._runs_out_at_both_ends(c.lab, c.xs, c.ys, c.mx, c.my, c.cxx, c.cyy, c.cxy, shape, score > 0)] = 0
+    # one of a periodic row of parallel lines (a ruler's ticks, a grating joined to the plates'
+    # region: random cell 1159) is never the seam (:mod:`.clutter`)
+    line_like = (c.area >= 40) & (c.length >= 24) & (c.width <= max_w) & (c.length >= 5 * c.width)
+    line_like[0] = False
+    lines = _clutter.LineComponent(c.mx, c.my, 0.5 * np.arctan2(2 * c.cxy, c.cxx - c.cyy), c.width, line_like)
+    _clutter.drop_periodic(lines, score, _seam.RETRY_POOL)
     return score
 
 
@@ -143,7 +163,8 @@ def _both_sides_share(c: _seam._Components, lb: int, region_mask: np.ndarray) ->
 
 def _span_share(c: _seam._Components, lb: int, region_mask: np.ndarray) -> float:
     """The line's extent along its axis over the region's chord along that axis (both in
-    half-resolution px): 1 when the line runs across the whole region."""
+    half-resolution px): 1 when the line runs across the whole region; 0 when the region does
+    not reach PLATE_WIDTH_SHARE of the line's length across it on both sides."""
     theta = 0.5 * np.arctan2(2 * c.cxy[lb], c.cxx[lb] - c.cyy[lb])
     u = np.array([np.cos(theta), np.sin(theta)])
     centre = np.array([c.mx[lb], c.my[lb]]) / 2
@@ -158,4 +179,46 @@ def _span_share(c: _seam._Components, lb: int, region_mask: np.ndarray) -> float
     if len(on_axis) < 2:
         return 0.0
     chord = float(on_axis.max() - on_axis.min())
-    return float(s_line.max() - s_line.min()) / max(chord, 1.0)
+    extent = float(s_line.max() - s_line.min())
+    # each plate is wide: the region reaches across the line's middle half on both sides
+    mid = np.abs(s_reg) <= extent / 4
+    if not mid.any() or min(t_reg[mid].max(), -t_reg[mid].min()) < PLATE_WIDTH_SHARE * extent:
+        return 0.0
+    return extent / max(chord, 1.0)
+
+
+#: The plate region's line is the main search's own when its centre lies this close (px) to the
+#: main seam's curve, within the main seam's extent, and their directions agree within SAME_LINE_DEG
+SAME_LINE_PX = 4.0
+SAME_LINE_DEG = 10.0
+
+
+def _same_line(a: _seam._Seam, b: _seam._Seam) -> bool:
+    """Is seam ``b`` (open) the line of seam ``a``? (the centre of ``b`` on ``a``'s curve, parallel)"""
+    if a.closed or b.closed:
+        return False
+    mid = b.curve.point_at(np.array([(b.s_lo + b.s_hi) / 2]))
+    s, t = a.curve.to_frame(mid)
+    on_curve = abs(float(t[0] - a.curve.t_at(s)[0])) <= SAME_LINE_PX and a.s_lo <= float(s[0]) <= a.s_hi
+    cos = abs(float(np.dot(a.curve.direction, b.curve.direction)))
+    return on_curve and cos >= np.cos(np.radians(SAME_LINE_DEG))
+
+
+def plate_seam_instead(grey: np.ndarray, settings: VisionSettings, refused_seam: _seam._Seam, analyse_seam):
+    """When the main search's line was refused (and no next-ranked line was confident): the
+    analysis of the line dividing a plate region, when it is another line and is located
+    confidently at both ends (its SWP at the configured confidence, its EWP found too, as for
+    :mod:`.seam_retry`'s lines); else None. A slot, a ruler's edge, a wire or a torch taken for the
+    seam by the main search lies in no plate region.
+
+    ``analyse_seam(seam)`` -> Analysis (:func:`.swp._analyse_seam` from a fresh detection)."""
+    if getattr(settings, "joint", "auto") in ("lap", "tee"):
+        return None
+    seam, _ = find_seam_in_plates(grey, settings)
+    if seam is None or seam.closed or _same_line(refused_seam, seam):
+        return None
+    an = analyse_seam(seam)
+    det = an.detection
+    if det.ok and det.confidence >= settings.min_confidence and det.ewp_px is not None:
+        return an
+    return None

@@ -138,6 +138,7 @@ from . import confidence as _conf
 from . import edges as _edges
 from . import faint_edge as _faint_edge
 from . import seam_retry as _seam_retry
+from . import seam_search_local as _seam_search_local
 from . import fit as _fit
 from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
@@ -371,6 +372,14 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
                 grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
                 lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings,
                                         reference_px, t0))
+            if alt is not None:
+                return alt
+        if not seam.closed:
+            # the main search's line may be clutter (a slot, a ruler's edge, a wire): the line
+            # dividing a plate region (:mod:`.seam_search_local`), kept only when confident at both ends
+            alt = _seam_search_local.plate_seam_instead(
+                grey, settings, seam, lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s,
+                                                              settings, reference_px, t0))
             if alt is not None:
                 return alt
     if getattr(settings, "joint", "auto") != "tee":

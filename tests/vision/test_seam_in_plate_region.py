@@ -7,6 +7,7 @@ import numpy as np
 
 from swpd.config import VisionSettings
 from swpd.vision import seam as vseam
+from swpd.vision import swp as vswp
 from swpd.vision import seam_search_local
 from vision_synth import butt_joint
 
@@ -102,3 +103,18 @@ def test_a_dark_line_along_the_plates_outline_is_no_seam():
     canvas = _with_slots(canvas, _plates_mask())
     seam, _ = seam_search_local.find_seam_in_plates(canvas, VisionSettings())
     assert seam is None
+
+
+def test_seam_found_when_the_main_search_takes_a_wire_on_the_table():
+    # a black wire on the table sets the whole view's threshold above the seam's shallow ridge;
+    # the wire ends on the plain table (no boundary there) and is refused
+    img, truth = butt_joint(**GEOMETRY, plate_a=160.0, plate_b=155.0, gap_level=128.0, table=100.0)
+    canvas = img.copy()
+    cv2.polylines(canvas, [np.array([[70, 410], [160, 395], [250, 420], [330, 405]], np.int32)], False, 0, 3)
+    canvas = np.clip(canvas.astype(np.float32) + np.random.default_rng(11).normal(0, 1.5, canvas.shape), 0, 255)
+    canvas = canvas.astype(np.uint8)
+    first, _ = vseam._find_seam_at(canvas, VisionSettings(), 2, vseam.FIRST_PASS_DEPTH_MAD)
+    assert first is not None and not _seam_passes_through_swp(first, truth["swp"], 3.0)   # the wire
+    det = vswp.detect_swp(canvas, VisionSettings())
+    assert det.ok, det.reason
+    assert np.linalg.norm(np.subtract(det.swp_px, truth["swp"])) < 1.0
