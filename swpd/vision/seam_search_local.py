@@ -208,7 +208,7 @@ def plate_seam_instead(grey: np.ndarray, settings: VisionSettings, refused_seam:
     """When the main search's line was refused (and no next-ranked line was confident): the
     analysis of the line dividing a plate region, when it is another line and is located
     confidently at both ends (its SWP at the configured confidence, its EWP found too, as for
-    :mod:`.seam_retry`'s lines); else None. A slot, a ruler's edge, a wire or a torch taken for the
+    :mod:`.seam_retry`'s lines, or its other end out of the image); else None. A slot, a ruler's edge, a wire or a torch taken for the
     seam by the main search lies in no plate region.
 
     ``analyse_seam(seam)`` -> Analysis (:func:`.swp._analyse_seam` from a fresh detection)."""
@@ -219,6 +219,19 @@ def plate_seam_instead(grey: np.ndarray, settings: VisionSettings, refused_seam:
         return None
     an = analyse_seam(seam)
     det = an.detection
-    if det.ok and det.confidence >= settings.min_confidence and det.ewp_px is not None:
+    if det.ok and det.confidence >= settings.min_confidence and (det.ewp_px is not None
+                                                                  or _other_end_out_of_view(an.seam, det, grey.shape)):
         return an
     return None
+
+
+#: A seam end this close (px) to the image border runs out of the image (no EWP to locate there)
+OUT_OF_VIEW_PX = 12.0
+
+
+def _other_end_out_of_view(seam: _seam._Seam, det, shape) -> bool:
+    """The seam's end away from the located SWP lies within OUT_OF_VIEW_PX of the image border."""
+    ends = seam.curve.point_at(np.array([seam.s_lo, seam.s_hi]))
+    far = ends[int(np.argmax(np.linalg.norm(ends - np.asarray(det.swp_px), axis=1)))]
+    h, w = shape[:2]
+    return bool(min(far[0], far[1], w - 1 - far[0], h - 1 - far[1]) < OUT_OF_VIEW_PX)
