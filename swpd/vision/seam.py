@@ -33,6 +33,7 @@ class _Seam:
     s_lo: float
     s_hi: float
     ellipse: tuple | None = None
+    found_by: str = "ridge"  # the search that found it ("plate_region": :mod:`.seam_search_local`)
 
 
 def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:

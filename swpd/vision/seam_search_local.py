@@ -97,8 +97,12 @@ def find_seam_in_plates(grey: np.ndarray, settings: VisionSettings) -> tuple[_se
     if core.sum() >= 0.5 * len(wts):
         pts, wts = pts[core], wts[core]
     if _seam._encloses_hole(best.comps, best.label):
-        return _seam._closed_seam(pts, wts, depth, 2, float(settings.max_seam_width_px)), ""
-    return _seam._open_seam(pts, wts, depth, best.ridge, best.pix, settings, 2)
+        seam, why = _seam._closed_seam(pts, wts, depth, 2, float(settings.max_seam_width_px)), ""
+    else:
+        seam, why = _seam._open_seam(pts, wts, depth, best.ridge, best.pix, settings, 2)
+    if seam is not None:
+        seam.found_by = "plate_region"
+    return seam, why
 
 
 def _best_line_in_region(region: _plate_region.PlateRegion, rm: _seam._RidgeMap, grey: np.ndarray,
@@ -212,8 +216,8 @@ def plate_seam_instead(grey: np.ndarray, settings: VisionSettings, refused_seam:
     seam by the main search lies in no plate region.
 
     ``analyse_seam(seam)`` -> Analysis (:func:`.swp._analyse_seam` from a fresh detection)."""
-    if getattr(settings, "joint", "auto") in ("lap", "tee"):
-        return None
+    if getattr(settings, "joint", "auto") in ("lap", "tee") or refused_seam.found_by == "plate_region":
+        return None   # (the refused line is this search's own)
     seam, _ = find_seam_in_plates(grey, settings)
     if seam is None or seam.closed or _same_line(refused_seam, seam):
         return None
