@@ -99,7 +99,10 @@ stops (:mod:`.seam_end`), then the soft edge maps, then a one-sided end (one pla
 soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running out of the frame at both
 ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
-tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
+tried (:mod:`.seam_retry`). When the seam search finds no line at all, or the lines it found are
+refused, the line dividing a plate region (an area that differs from the table, either polarity,
+thresholded against its own texture: :mod:`.seam_search_local`, :mod:`.plate_region`) is tried,
+for a butt or V joint only, and kept only when confident. A plate's top edge too faint to measure a step against (``faint_edge``,
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. ``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
