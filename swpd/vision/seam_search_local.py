@@ -212,8 +212,8 @@ def plate_seam_instead(grey: np.ndarray, settings: VisionSettings, refused_seam:
     """When the main search's line was refused (and no next-ranked line was confident): the
     analysis of the line dividing a plate region, when it is another line and is located
     confidently at both ends (its SWP at the configured confidence, its EWP found too, as for
-    :mod:`.seam_retry`'s lines, or its other end out of the image); else None. A slot, a ruler's edge, a wire or a torch taken for the
-    seam by the main search lies in no plate region.
+    :mod:`.seam_retry`'s lines, or its other end out of the image); else None. A slot, a
+    ruler's edge, a wire or a torch taken for the seam by the main search lies in no plate region.
 
     ``analyse_seam(seam)`` -> Analysis (:func:`.swp._analyse_seam` from a fresh detection)."""
     if getattr(settings, "joint", "auto") in ("lap", "tee") or refused_seam.found_by == "plate_region":

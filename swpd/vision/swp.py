@@ -102,7 +102,8 @@ covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines who
 tried (:mod:`.seam_retry`). When the seam search finds no line at all, or the lines it found are
 refused, the line dividing a plate region (an area that differs from the table, either polarity,
 thresholded against its own texture: :mod:`.seam_search_local`, :mod:`.plate_region`) is tried,
-for a butt or V joint only, and kept only when confident. A plate's top edge too faint to measure a step against (``faint_edge``,
+for a butt or V joint only, and kept only when confident. A plate's top edge too faint to
+measure a step against (``faint_edge``,
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. ``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
