@@ -33,7 +33,6 @@ class _Seam:
     s_lo: float
     s_hi: float
     ellipse: tuple | None = None
-    found_by: str = "ridge"  # the search that found it ("plate_region": :mod:`.seam_search_local`)
 
 
 def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:
@@ -45,18 +44,7 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     the seam there: analysed as a tee, :func:`_find_thin_seam` goes first and this is the
     second chance.
     """
-    seam, why = _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD)
-    if seam is None and getattr(settings, "joint", "auto") not in ("lap", "tee"):
-        # no line at all: the darkest clutter may have set the threshold, or the workpiece is
-        # small, dark or darker than its table; the seam sought inside a plate region (the
-        # original reason stands when that finds none either). Not for a lap's or tee's analysis:
-        # the region test cannot tell a crevice from the step face beside it, and a lap's SWP on a
-        # soft-edged small workpiece found so was 5.8 px off at confidence 0.90 (random cell 1031)
-        from .seam_search_local import find_seam_in_plates  # (it builds on this module)
-        local, _ = find_seam_in_plates(grey, settings)
-        if local is not None:
-            return local, ""
-    return seam, why
+    return _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD)
 
 
 def _find_thin_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:

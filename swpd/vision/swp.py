@@ -101,11 +101,7 @@ stops (:mod:`.seam_end`), then the soft edge maps, then a one-sided end (one pla
 soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running out of the frame at both
 ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
-tried (:mod:`.seam_retry`). When the seam search finds no line at all, or the lines it found are
-refused, the line dividing a plate region (an area that differs from the table, either polarity,
-thresholded against its own texture: :mod:`.seam_search_local`, :mod:`.plate_region`) is tried,
-for a butt or V joint only, and kept only when confident. A plate's top edge too faint to
-measure a step against (``faint_edge``,
+tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. A dark band that runs on from the located
 end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
@@ -146,7 +142,6 @@ from . import confidence as _conf
 from . import edges as _edges
 from . import faint_edge as _faint_edge
 from . import seam_retry as _seam_retry
-from . import seam_search_local as _seam_search_local
 from . import fit as _fit
 from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
@@ -384,14 +379,6 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
                 grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
                 lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings,
                                         reference_px, t0))
-            if alt is not None:
-                return alt
-        if not seam.closed:
-            # the main search's line may be clutter (a slot, a ruler's edge, a wire): the line
-            # dividing a plate region (:mod:`.seam_search_local`), kept only when confident at both ends
-            alt = _seam_search_local.plate_seam_instead(
-                grey, settings, seam, lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s,
-                                                              settings, reference_px, t0))
             if alt is not None:
                 return alt
     if getattr(settings, "joint", "auto") != "tee":
