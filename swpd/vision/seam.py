@@ -19,6 +19,7 @@ import numpy as np
 from ..config import VisionSettings
 from . import clutter as _clutter
 from . import fit as _fit
+from . import seam_on_table as _seam_on_table
 
 
 
@@ -428,6 +429,8 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     if len(top) == 0:
         return None, "no seam: no long thin dark line in the image"
     _weigh_by_plate_sides(comps, score, top, rm.half, scale)
+    # a line with the table on both sides (a wire, a slot, the gap between clamps) is no seam
+    score[_seam_on_table.table_lines(comps, top, _seam_on_table.coarse_closing(rm.half, rm.ridge, scale)).on_table] = 0
     best = int(top[np.argmax(score[top])])
     if rank:
         ranked = top[np.argsort(-score[top], kind="stable")]
