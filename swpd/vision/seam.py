@@ -430,7 +430,8 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
         return None, "no seam: no long thin dark line in the image"
     _weigh_by_plate_sides(comps, score, top, rm.half, scale)
     # a line with the table on both sides (a wire, a slot, the gap between clamps) is no seam
-    score[_seam_on_table.table_lines(comps, top, _seam_on_table.coarse_closing(rm.half, rm.ridge, scale)).on_table] = 0
+    score[_seam_on_table.table_lines(comps, top[np.argsort(-score[top], kind="stable")],
+                                     _seam_on_table.coarse_closing(rm.half, rm.ridge, scale), rank + 1).on_table] = 0
     best = int(top[np.argmax(score[top])])
     if rank:
         ranked = top[np.argsort(-score[top], kind="stable")]

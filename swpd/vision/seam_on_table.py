@@ -54,17 +54,24 @@ class TableVeto:
     shares: dict[int, float]   # per weighed candidate: the share of its points with table on both sides
 
 
-def table_lines(comps, top: np.ndarray, closing: np.ndarray) -> TableVeto:
-    """The candidates of ``top`` (component labels of ``comps``, a :class:`~.seam._Components`)
-    that lie on the table, as told by the plate regions of ``closing`` (the view's closing at
-    CLOSING_SCALE, :func:`coarse_closing`)."""
-    if not len(top):
+def table_lines(comps, ranked: np.ndarray, closing: np.ndarray, wanted: int = 1) -> TableVeto:
+    """The candidates of ``ranked`` (component labels of ``comps``, a :class:`~.seam._Components`,
+    best first) that lie on the table, as told by the plate regions of ``closing`` (the view's
+    closing at CLOSING_SCALE, :func:`coarse_closing`). Looked at in rank order until ``wanted``
+    candidates are kept: the ones after them cannot change the choice."""
+    if not len(ranked):
         return TableVeto(False, [], {})
     table = _plate_region.table_level(closing)
     if table.border_at_table() < TABLE_BORDER_HOLD:
         return TableVeto(False, [], {})
-    shares = {int(lb): _both_sides_at_table_share(comps, int(lb), table) for lb in top}
-    vetoed = [lb for lb, share in shares.items() if share >= ON_TABLE_SHARE]
+    shares: dict[int, float] = {}
+    vetoed: list[int] = []
+    for lb in (int(v) for v in ranked):
+        shares[lb] = _both_sides_at_table_share(comps, lb, table)
+        if shares[lb] >= ON_TABLE_SHARE:
+            vetoed.append(lb)
+        elif len(shares) - len(vetoed) >= wanted:
+            break
     # (the regions' connected areas only when a line would be vetoed: most views have none)
     if vetoed and not _plate_region.plate_regions(closing, table).regions:
         return TableVeto(False, [], shares)
