@@ -37,9 +37,10 @@ TABLE_BORDER_HOLD = 0.7
 #: and at least this far beyond the line's own half width (the band a wire's shadow widens)
 SIDE_OFFSET_PX = 8.0
 #: A side is at the table's level when it differs from it by less than this share of the brighter
-#: level (and the table's noise step): half the plate regions' step (plate_region.MIN_RELATIVE_STEP),
-#: so that a plate a little darker or brighter than the table keeps its seam
-SIDE_RELATIVE_STEP = 0.1
+#: level (and the table's noise step): the table's own level changes by 10-15 % across a view
+#: (vignetting, a light's fall-off); a plate differing by more keeps its seam (the plate regions
+#: want 20 %, plate_region.MIN_RELATIVE_STEP: a plate between the two is neither)
+SIDE_RELATIVE_STEP = 0.15
 #: The plate regions are told at a quarter of the full resolution (full-resolution px per pixel):
 #: plates are tens of px wide, and the regions' connected areas cost a quarter of the half-size's
 CLOSING_SCALE = 4
