@@ -24,6 +24,9 @@ Definitions (a pair is what the daemon uses: it moves only when both images are 
   --calib`` applies them) stop it; the bench says how many they stop. The detector's rule is
   per image: a stopped pair still counts as confident wrong.
 - *loose*: found, but an image more than LOOSE_PX (1 px) off (counted, not failed).
+- *images*: one image at a time, as ``swpd detect IMG`` answers: ok images, those within
+  LOOSE_PX on qualified pairs, and ok images more than WRONG_PX off (confident wrong in 2D; the
+  pair is refused only because the other view is).
 - 2D error median / p95: over the images of found pairs; 3D: the triangulated SWP against
   ``swp_camera_mm`` over found pairs.
 - *refused-unqualified*: unqualified pairs not reported ok in both images.
@@ -200,11 +203,23 @@ def report(results: list[PairResult], label: str) -> None:
           f"would move the torch: {len(wrong) - len(stopped)}")
     print(f"found but refused by the stereo checks: {sum(1 for r in found if r.stereo_refusal)}")
     print(f"loose (found, an image > {LOOSE_PX:g} px off): {len(loose)}")
+    _image_counts(results)
     print(f"2D error over found images: median {_q(errs, 50):.3f} px, p95 {_q(errs, 95):.3f} px (n={len(errs)})")
     print(f"3D error over found pairs: median {_q(mm, 50):.3f} mm, p95 {_q(mm, 95):.3f} mm (n={len(mm)})")
     print(f"refused-unqualified: {_pct(sum(1 for r in unq if not r.answered), len(unq))}")
     _knob_table(qual)
     _refusal_reasons(qual)
+
+
+def _image_counts(results: list[PairResult]) -> None:
+    """One image at a time (as ``swpd detect IMG`` answers): ok images, those within LOOSE_PX
+    on qualified pairs, and those more than WRONG_PX off - a confident wrong image whose pair
+    the other view's refusal saves."""
+    ok = [(r, side) for r in results for side in ("left", "right") if r.ok[side]]
+    wrong = [f"{r.seed} {side}" for r, side in ok if r.err_px[side] is None or r.err_px[side] > WRONG_PX]
+    close = sum(1 for r, side in ok if r.qualified and r.err_px[side] is not None and r.err_px[side] <= LOOSE_PX)
+    print(f"images: ok {len(ok)} of {2 * len(results)}, within {LOOSE_PX:g} px on qualified pairs {close}, "
+          f"ok but > {WRONG_PX:g} px off {len(wrong)}" + (f"  ({', '.join(wrong)})" if wrong else ""))
 
 
 def _knob_table(qual: list[PairResult]) -> None:
