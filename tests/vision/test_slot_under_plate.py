@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from swpd.config import VisionSettings
-from swpd.vision import seam_retry
+from swpd.vision import seam_on_table, seam_retry
 from swpd.vision import swp as vswp
 from vision_synth import butt_joint
 
@@ -47,9 +47,21 @@ def test_the_seam_passed_over_for_a_slot_is_found(slot_x):
     assert np.linalg.norm(np.subtract(det.swp_px, truth["swp"])) < 0.4
 
 
-def test_a_retried_line_must_be_wholly_in_view():
+def test_a_retried_line_must_be_wholly_in_view(monkeypatch):
+    # (the slot's pieces as candidates: seam_on_table vetoes them, the test below)
+    monkeypatch.setattr(seam_on_table, "ON_TABLE_SHARE", 2.0)
     img, _ = _slotted(seam=True, slot_x=380.0)
     settings = VisionSettings()
     seams = [vswp._find_seam_at(img, settings, 2, vswp.FIRST_PASS_DEPTH_MAD, rank)[0] for rank in range(3)]
     # the slot's two pieces run out of the image at the top and the bottom; the seam does not
     assert [seam_retry.whole_line_in_view(s, img.shape) for s in seams] == [False, False, True]
+
+
+def test_the_slots_pieces_have_the_table_on_both_sides():
+    # the slot's pieces lie on the table (seam_on_table): the seam is the only candidate left
+    img, truth = _slotted(seam=True, slot_x=380.0)
+    settings = VisionSettings()
+    seams = [vswp._find_seam_at(img, settings, 2, vswp.FIRST_PASS_DEPTH_MAD, rank)[0] for rank in range(2)]
+    assert seams[1] is None and seam_retry.whole_line_in_view(seams[0], img.shape)
+    ends = seams[0].curve.point_at(np.array([seams[0].s_lo, seams[0].s_hi]))
+    assert np.min(np.hypot(*(ends - np.asarray(truth["swp"])).T)) < 10
