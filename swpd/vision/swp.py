@@ -149,6 +149,7 @@ from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
 from . import seam_end as _seam_end
 from . import seam_resumes as _seam_resumes
+from . import end_profile as _end_profile
 from . import tack_end as _tack_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
@@ -634,6 +635,7 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         return an
     _report_ends(an, end, ewp, cv, seam, settings)
     _seam_resumes.refuse_if_resumed(det, grey)
+    _end_profile.refuse_if_ambiguous_end(det, grey)
     if in_view_note:
         det.reason = in_view_note + (f"; {det.reason}" if det.reason else "")
     tm["total"] = (time.perf_counter() - t0) * 1e3

@@ -1,0 +1,143 @@
+"""The seam's end seen along the seam: where the dark band stops, where the plates stop.
+
+At a plate's end the seam's dark band and the plates' top faces stop together, at the top
+edge: that is the SWP. Two looks of a plate's end make a boundary that is not that edge, and
+the end stage's fits cannot tell them from the top edge in one view:
+
+- a dark plate on a bright table: the plate's end face is as dark as its top, so the
+  boundary fitted is the end face's silhouette on the table, past the top edge by the end
+  face's height as the camera sees it (random cells 1044, 1124, 1168 with the plate-region seam
+  search: 3-5.4 px off). The seam's dark band stops at the top edge, short of that silhouette:
+  beyond the top edge the plates beside the gap are the end face, as dark as the gap;
+- a rounded, defocused edge seen obliquely: the plate's grey falls to the table's over a ramp
+  several px long, the end face a grey strip in it; a top edge fitted where the ramp begins
+  can be px off where the truth lies in it (random cell 1281, a lap: 5.4 px off).
+
+This module reads the grey along the seam's continuation through the SWP, on the seam's
+centre and on the plates beside it (:mod:`.seam_resumes`' across-profiles), and measures
+how far before the SWP the band's depth is lost, and over how many px past the SWP the
+plates' grey falls to the table's. Both are measured against the seam's own look inside (its
+depth, the plates' grey), so they hold for either polarity and any contrast.
+
+One documented function, :func:`measure_end_profile`, and :func:`refuse_if_ambiguous_end`
+(the hook).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from . import seam_resumes as _resumes
+
+#: The along-seam samples (px from the SWP, outward positive) and their spacing
+ALONG_FROM_PX, ALONG_TO_PX, ALONG_STEP_PX = -16.0, 16.0, 0.5
+#: The seam's look inside: over this stretch before the SWP (px)
+INSIDE_FROM_PX, INSIDE_TO_PX = -16.0, -6.0
+#: The band is lost where its depth falls below this share of its depth inside
+BAND_LOST_SHARE = 0.5
+#: A side whose grey changes past the SWP by less than this share of the other side's change
+#: does not end there (staggered plates, a plate running on): its crossing is not used
+SIDE_STEP_SHARE = 0.25
+#: The table's grey: over this many px at the far end of the samples
+TABLE_STRETCH_PX = 4.0
+
+
+@dataclass(frozen=True)
+class EndProfile:
+    """The along-seam look at a located seam end (px from the SWP, outward positive)."""
+
+    band_end_px: float          # the last px (inward of which the band is at least half deep)
+    side_edges_px: tuple        # per side that ends here: where its grey is half way to the table's
+    depth: float                # the band's depth inside (grey levels)
+
+    @property
+    def plate_edge_px(self) -> float:
+        """Where the plates' boundary line crosses the seam: the sides' half-way points' mean
+        (the sides lie symmetric about the seam, so a slanted boundary's crossings average out)."""
+        return float(np.mean(self.side_edges_px))
+
+
+def _first_false(mask: np.ndarray, start: int) -> int:
+    """The index of the first False in ``mask`` from ``start`` on (len(mask) when none)."""
+    off = np.flatnonzero(~mask[start:])
+    return start + int(off[0]) if len(off) else len(mask)
+
+
+def _half_way(along: np.ndarray, grey: np.ndarray, i0: int, level: float, table: float) -> float:
+    """Where ``grey`` (samples at ``along``) first gets half way from ``level`` to ``table``
+    past index ``i0``, linearly interpolated between the samples."""
+    gone = (level - grey) / (level - table)
+    i = min(_first_false(gone < 0.5, i0), len(along) - 1)
+    if i == 0 or gone[i] == gone[i - 1]:
+        return float(along[i])
+    f = (0.5 - gone[i - 1]) / (gone[i] - gone[i - 1])
+    return float(along[i - 1] + min(max(f, 0.0), 1.0) * (along[i] - along[i - 1]))
+
+
+def _side_edges(along, sides: list, inside, i0: int) -> tuple:
+    """The half-way points of the ``sides`` (per side, its grey per along-sample) that end
+    past the SWP: those whose grey changes by at least SIDE_STEP_SHARE of the larger change."""
+    far = along >= along[-1] - TABLE_STRETCH_PX
+    levels = [(float(np.median(g[inside])), float(np.median(g[far]))) for g in sides]
+    biggest = max(abs(lv - tb) for lv, tb in levels)
+    if biggest < 1e-6:
+        return ()
+    return tuple(_half_way(along, g, i0, lv, tb) for g, (lv, tb) in zip(sides, levels)
+                 if abs(lv - tb) >= SIDE_STEP_SHARE * biggest)
+
+
+def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
+    """The seam's end along the seam at ``swp`` (``seam_px``: the seam's centre line, SWP end
+    first, every ~2 px), or None when it cannot be read (the seam too short, the profiles
+    leaving the image, no band inside, no side ending)."""
+    line = _resumes._continuation(swp, seam_px)
+    if line is None:
+        return None
+    g = grey if grey.ndim == 2 else cv2.cvtColor(grey, cv2.COLOR_BGR2GRAY)
+    along = np.arange(ALONG_FROM_PX, ALONG_TO_PX + 1e-9, ALONG_STEP_PX)
+    rows = _resumes._profiles(g, line, along)
+    if rows.min() < 0:
+        return None
+    mid = _resumes.PROFILE_HALF_PX
+    near, far = _resumes.SIDE_NEAR_PX, _resumes.SIDE_FAR_PX
+    centre = rows[:, mid - 1: mid + 2].mean(axis=1)
+    sides = [np.median(rows[:, mid - far: mid - near + 1], axis=1), np.median(rows[:, mid + near: mid + far + 1], axis=1)]
+    inside = (along >= INSIDE_FROM_PX) & (along <= INSIDE_TO_PX)
+    i0 = int(np.flatnonzero(inside)[-1])
+    plate = np.minimum(*sides) if np.median(centre[inside]) < np.median(sides[0][inside]) else np.maximum(*sides)
+    depth_along = np.abs(plate - centre)
+    depth = float(np.median(depth_along[inside]))
+    edges = _side_edges(along, sides, inside, i0)
+    if depth <= 0 or not edges:
+        return None
+    band_end = along[max(min(_first_false(depth_along >= BAND_LOST_SHARE * depth, i0), len(along) - 1) - 1, 0)]
+    return EndProfile(float(band_end), edges, depth)
+
+
+#: The most (px) the plates' grey may stay above half way to the table's past the SWP. A plate's
+#: end blurred by any symmetric blur (defocus, a rounded edge) is half way at its edge, so a
+#: SWP this far short of that point was put where the boundary only begins: on a strip (the
+#: end face) before the drop, or where a long ramp starts (dev seeds: right answers <= 1.5 px,
+#: answers 3-7 px off at 3.0-3.5 px)
+PLATE_EDGE_MAX_PX = 2.75
+
+
+def refuse_if_ambiguous_end(det, grey: np.ndarray) -> EndProfile | None:
+    """Refuse an ok ``det`` (an :class:`~swpd.vision.swp.ImageDetection`) whose plates beside
+    the seam are still far from the table's grey past its SWP: the top edge fitted is not
+    where the plates end. Returns the profile measured (None when none was)."""
+    if not det.ok or det.swp_px is None or not det.seam_px:
+        return None
+    prof = measure_end_profile(grey, det.swp_px, det.seam_px)
+    if prof is None or prof.plate_edge_px <= PLATE_EDGE_MAX_PX:
+        return prof
+    det.ok = False
+    det.factors["end_profile"] = 0.0
+    det.confidence = 0.0
+    det.reason = (f"past the SWP found the plates' grey is half way to the table's only {prof.plate_edge_px:.1f} px "
+                  "further on along the seam: the boundary fitted is not where the plates end (an end face, "
+                  "a long ramp)")
+    return prof
