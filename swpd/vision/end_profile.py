@@ -41,23 +41,42 @@ BAND_LOST_SHARE = 0.5
 #: A side whose grey changes past the SWP by less than this share of the other side's change
 #: does not end there (staggered plates, a plate running on): its crossing is not used
 SIDE_STEP_SHARE = 0.25
+#: A side's grey first going away from the table's by this share of its step is an end face
+#: seen darker (brighter) than the top
+STRIP_SHARE = 0.15
 #: The table's grey: over this many px at the far end of the samples
 TABLE_STRETCH_PX = 4.0
+
+
+@dataclass(frozen=True)
+class SideEnd:
+    """One side's plate (beside the seam) along the seam past the SWP (px, outward positive)."""
+
+    half_way_px: float      # where its grey is first half way from its level to the table's
+    strip: bool             # its grey goes away from the table's first (an end face darker / brighter than the top)
 
 
 @dataclass(frozen=True)
 class EndProfile:
     """The along-seam look at a located seam end (px from the SWP, outward positive)."""
 
-    band_end_px: float          # the last px (inward of which the band is at least half deep)
-    side_edges_px: tuple        # per side that ends here: where its grey is half way to the table's
-    depth: float                # the band's depth inside (grey levels)
+    band_end_px: float      # the last px (inward of which the band is at least half deep)
+    sides: tuple            # a SideEnd per side that ends here
+    depth: float            # the band's depth inside (grey levels)
+
+    @property
+    def side_edges_px(self) -> tuple:
+        return tuple(sd.half_way_px for sd in self.sides)
 
     @property
     def plate_edge_px(self) -> float:
-        """Where the plates' boundary line crosses the seam: the sides' half-way points' mean
-        (the sides lie symmetric about the seam, so a slanted boundary's crossings average out)."""
+        """Where the plates' grey is half way to the table's on the seam: the sides' mean (the
+        sides lie symmetric about the seam, so a slanted boundary's crossings average out)."""
         return float(np.mean(self.side_edges_px))
+
+    @property
+    def strip(self) -> bool:
+        return any(sd.strip for sd in self.sides)
 
 
 def _first_false(mask: np.ndarray, start: int) -> int:
@@ -77,15 +96,21 @@ def _half_way(along: np.ndarray, grey: np.ndarray, i0: int, level: float, table:
     return float(along[i - 1] + min(max(f, 0.0), 1.0) * (along[i] - along[i - 1]))
 
 
-def _side_edges(along, sides: list, inside, i0: int) -> tuple:
-    """The half-way points of the ``sides`` (per side, its grey per along-sample) that end
-    past the SWP: those whose grey changes by at least SIDE_STEP_SHARE of the larger change."""
+def _side_end(along, g: np.ndarray, i0: int, level: float, table: float) -> SideEnd:
+    """One side's SideEnd, its grey ``g`` per along-sample at ``level`` inside, ``table`` past."""
+    away = (level - g[i0:]) * np.sign(table - level)     # > 0: the grey going away from the table's
+    return SideEnd(_half_way(along, g, i0, level, table), bool(away.max() > STRIP_SHARE * abs(level - table)))
+
+
+def _side_ends(along, sides: list, inside, i0: int) -> tuple:
+    """The SideEnds of the ``sides`` (per side, its grey per along-sample) that end past the
+    SWP: those whose grey changes by at least SIDE_STEP_SHARE of the larger change."""
     far = along >= along[-1] - TABLE_STRETCH_PX
     levels = [(float(np.median(g[inside])), float(np.median(g[far]))) for g in sides]
     biggest = max(abs(lv - tb) for lv, tb in levels)
     if biggest < 1e-6:
         return ()
-    return tuple(_half_way(along, g, i0, lv, tb) for g, (lv, tb) in zip(sides, levels)
+    return tuple(_side_end(along, g, i0, lv, tb) for g, (lv, tb) in zip(sides, levels)
                  if abs(lv - tb) >= SIDE_STEP_SHARE * biggest)
 
 
@@ -110,7 +135,7 @@ def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
     plate = np.minimum(*sides) if np.median(centre[inside]) < np.median(sides[0][inside]) else np.maximum(*sides)
     depth_along = np.abs(plate - centre)
     depth = float(np.median(depth_along[inside]))
-    edges = _side_edges(along, sides, inside, i0)
+    edges = _side_ends(along, sides, inside, i0)
     if depth <= 0 or not edges:
         return None
     band_end = along[max(min(_first_false(depth_along >= BAND_LOST_SHARE * depth, i0), len(along) - 1) - 1, 0)]
@@ -118,26 +143,28 @@ def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
 
 
 #: The most (px) the plates' grey may stay above half way to the table's past the SWP. A plate's
-#: end blurred by any symmetric blur (defocus, a rounded edge) is half way at its edge, so a
-#: SWP this far short of that point was put where the boundary only begins: on a strip (the
-#: end face) before the drop, or where a long ramp starts (dev seeds: right answers <= 1.5 px,
-#: answers 3-7 px off at 3.0-3.5 px)
+#: end blurred by any symmetric blur (defocus, a rounded edge) is half way at its edge, so a SWP
+#: this far short of that point was put where the boundary only begins: before a long ramp or a
+#: strip of the end face between the top's grey and the table's. Not judged where the end face
+#: is seen as a strip darker (brighter) than the top on a brighter (darker) table: the top edge
+#: is then where the strip begins, the half way point past it (dev seeds 1000-1299: right
+#: answers (< 1 px) <= 1.7 px, answers 5.4-6.8 px off at 3.15-3.46 px)
 PLATE_EDGE_MAX_PX = 2.75
 
 
 def refuse_if_ambiguous_end(det, grey: np.ndarray) -> EndProfile | None:
     """Refuse an ok ``det`` (an :class:`~swpd.vision.swp.ImageDetection`) whose plates beside
-    the seam are still far from the table's grey past its SWP: the top edge fitted is not
-    where the plates end. Returns the profile measured (None when none was)."""
+    the seam are still far from the table's grey past its SWP: the top edge fitted is not where
+    the plates end. Returns the profile measured (None when none was)."""
     if not det.ok or det.swp_px is None or not det.seam_px:
         return None
     prof = measure_end_profile(grey, det.swp_px, det.seam_px)
-    if prof is None or prof.plate_edge_px <= PLATE_EDGE_MAX_PX:
+    if prof is None or prof.strip or prof.plate_edge_px <= PLATE_EDGE_MAX_PX:
         return prof
     det.ok = False
     det.factors["end_profile"] = 0.0
     det.confidence = 0.0
     det.reason = (f"past the SWP found the plates' grey is half way to the table's only {prof.plate_edge_px:.1f} px "
-                  "further on along the seam: the boundary fitted is not where the plates end (an end face, "
-                  "a long ramp)")
+                  "further on along the seam: the boundary fitted is not where the plates end (a long ramp, "
+                  "an end face)")
     return prof

@@ -69,3 +69,16 @@ def test_a_refused_or_unlocated_detection_is_left_alone():
     det.ok = False
     assert end_profile.refuse_if_ambiguous_end(det, img) is None and det.confidence == 0.9
     assert end_profile.refuse_if_ambiguous_end(ImageDetection(), img) is None
+
+
+def _dark_plates_with_end_face() -> np.ndarray:
+    # dark plates on a bright table, their end face (5 px as this camera sees it) darker still
+    return _plates(plate=60, table=170, face_px=5.0, face=35)
+
+
+def test_a_swp_at_the_start_of_a_darker_end_face_is_kept():
+    # the half way point lies past the strip there: a strip view is not judged by it
+    det = _det(END_X - 0.5)
+    prof = end_profile.refuse_if_ambiguous_end(det, _dark_plates_with_end_face())
+    assert prof is not None and prof.strip and prof.plate_edge_px > end_profile.PLATE_EDGE_MAX_PX
+    assert det.ok
