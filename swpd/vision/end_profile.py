@@ -1,23 +1,24 @@
-"""The seam's end seen along the seam: where the dark band stops, where the plates stop.
+"""The seam's end seen along the seam: where the plates beside it stop.
 
-At a plate's end the seam's dark band and the plates' top faces stop together, at the top
-edge: that is the SWP. Two looks of a plate's end make a boundary that is not that edge, and
-the end stage's fits cannot tell them from the top edge in one view:
+At a plate's end the plates' top faces stop at the top edge, and the SWP lies on it. Two looks
+of a plate's end make the end stage's fits put the top edge short of it, in one view:
 
-- a dark plate on a bright table: the plate's end face is as dark as its top, so the
-  boundary fitted is the end face's silhouette on the table, past the top edge by the end
-  face's height as the camera sees it (random cells 1044, 1124, 1168 with the plate-region seam
-  search: 3-5.4 px off). The seam's dark band stops at the top edge, short of that silhouette:
-  beyond the top edge the plates beside the gap are the end face, as dark as the gap;
-- a rounded, defocused edge seen obliquely: the plate's grey falls to the table's over a ramp
-  several px long, the end face a grey strip in it; a top edge fitted where the ramp begins
-  can be px off where the truth lies in it (random cell 1281, a lap: 5.4 px off).
+- a rounded, defocused edge seen obliquely (random cell 1281, a lap: 5.4 px off at confidence
+  0.74): the plate's grey falls to the table's over a ramp several px long, the end face a grey
+  strip in it, and the top edge is fitted where the ramp begins;
+- a tack at a lap's seam end with the end face seen as a grey strip between the top's grey
+  and the table's (random cell 1104, 6.8 px off at 0.90): the top edge fitted where the strip
+  begins, the truth past it.
 
-This module reads the grey along the seam's continuation through the SWP, on the seam's
-centre and on the plates beside it (:mod:`.seam_resumes`' across-profiles), and measures
-how far before the SWP the band's depth is lost, and over how many px past the SWP the
-plates' grey falls to the table's. Both are measured against the seam's own look inside (its
-depth, the plates' grey), so they hold for either polarity and any contrast.
+Any symmetric blur (defocus, a rounded edge) leaves a plain step half way between its two
+greys at the edge itself. This module reads the grey along the seam's continuation through
+the SWP on the plates beside the seam (:mod:`.seam_resumes`' across-profiles, each side on
+its own, their mean cancelling a slanted boundary) and measures how far past the SWP they
+get half way to the table's grey, relative to their own grey inside and the table's past the
+end, so for either polarity and any contrast. Where the end face is seen as a strip beyond
+the top's grey (darker than a dark top on a bright table), the top edge is where the strip
+begins and the half way point lies past it: such a view is not judged (dev seeds 1120, 1124,
+1181 with the plate-region seam search: right answers, the half way point 5-12 px past).
 
 One documented function, :func:`measure_end_profile`, and :func:`refuse_if_ambiguous_end`
 (the hook).
@@ -36,8 +37,6 @@ from . import seam_resumes as _resumes
 ALONG_FROM_PX, ALONG_TO_PX, ALONG_STEP_PX = -16.0, 16.0, 0.5
 #: The seam's look inside: over this stretch before the SWP (px)
 INSIDE_FROM_PX, INSIDE_TO_PX = -16.0, -6.0
-#: The band is lost where its depth falls below this share of its depth inside
-BAND_LOST_SHARE = 0.5
 #: A side whose grey changes past the SWP by less than this share of the other side's change
 #: does not end there (staggered plates, a plate running on): its crossing is not used
 SIDE_STEP_SHARE = 0.25
@@ -60,7 +59,6 @@ class SideEnd:
 class EndProfile:
     """The along-seam look at a located seam end (px from the SWP, outward positive)."""
 
-    band_end_px: float      # the last px (inward of which the band is at least half deep)
     sides: tuple            # a SideEnd per side that ends here
     depth: float            # the band's depth inside (grey levels)
 
@@ -110,7 +108,7 @@ def _side_ends(along, sides: list, inside, i0: int) -> tuple:
     biggest = max(abs(lv - tb) for lv, tb in levels)
     if biggest < 1e-6:
         return ()
-    return tuple(_side_end(along, g, i0, lv, tb) for g, (lv, tb) in zip(sides, levels)
+    return tuple(_side_end(along, g, i0, lv, tb) for g, (lv, tb) in zip(sides, levels, strict=True)
                  if abs(lv - tb) >= SIDE_STEP_SHARE * biggest)
 
 
@@ -129,7 +127,8 @@ def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
     mid = _resumes.PROFILE_HALF_PX
     near, far = _resumes.SIDE_NEAR_PX, _resumes.SIDE_FAR_PX
     centre = rows[:, mid - 1: mid + 2].mean(axis=1)
-    sides = [np.median(rows[:, mid - far: mid - near + 1], axis=1), np.median(rows[:, mid + near: mid + far + 1], axis=1)]
+    sides = [np.median(rows[:, mid - far: mid - near + 1], axis=1),
+             np.median(rows[:, mid + near: mid + far + 1], axis=1)]
     inside = (along >= INSIDE_FROM_PX) & (along <= INSIDE_TO_PX)
     i0 = int(np.flatnonzero(inside)[-1])
     plate = np.minimum(*sides) if np.median(centre[inside]) < np.median(sides[0][inside]) else np.maximum(*sides)
@@ -138,8 +137,7 @@ def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
     edges = _side_ends(along, sides, inside, i0)
     if depth <= 0 or not edges:
         return None
-    band_end = along[max(min(_first_false(depth_along >= BAND_LOST_SHARE * depth, i0), len(along) - 1) - 1, 0)]
-    return EndProfile(float(band_end), edges, depth)
+    return EndProfile(edges, depth)
 
 
 #: The most (px) the plates' grey may stay above half way to the table's past the SWP. A plate's

@@ -106,6 +106,8 @@ tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step again
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. A dark band that runs on from the located
 end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
+A SWP short of where the plates' grey, along the seam, gets half way to the table's is not at
+the plates' end (a long ramp, an end face before the drop: :mod:`.end_profile`).
 ``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
 
