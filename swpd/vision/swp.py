@@ -106,6 +106,8 @@ tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step again
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. A dark band that runs on from the located
 end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
+A SWP short of where the plates' grey, along the seam, gets half way to the table's is not at
+the plates' end (a long ramp, an end face before the drop: :mod:`.end_profile`).
 ``vision.swp_end`` in-view: when the larger-x end runs
 out of the image, the one end in view is the SWP.
 
@@ -149,6 +151,7 @@ from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
 from . import seam_end as _seam_end
 from . import seam_resumes as _seam_resumes
+from . import end_profile as _end_profile
 from . import tack_end as _tack_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
@@ -634,6 +637,7 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
         return an
     _report_ends(an, end, ewp, cv, seam, settings)
     _seam_resumes.refuse_if_resumed(det, grey)
+    _end_profile.refuse_if_ambiguous_end(det, grey)
     if in_view_note:
         det.reason = in_view_note + (f"; {det.reason}" if det.reason else "")
     tm["total"] = (time.perf_counter() - t0) * 1e3
