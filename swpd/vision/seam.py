@@ -11,7 +11,7 @@ fitted with an ellipse.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -34,6 +34,16 @@ class _Seam:
     s_lo: float
     s_hi: float
     ellipse: tuple | None = None
+
+    def extended(self, points: np.ndarray, at_hi: bool) -> "_Seam":
+        """This seam with ``points`` (found beyond its end at ``at_hi``) added at its median
+        weight, its extent along the curve grown to take them in."""
+        s_new, _ = self.curve.to_frame(points)
+        pts = np.concatenate([self.points, points])
+        wts = np.concatenate([self.weights, np.full(len(points), float(np.median(self.weights)))])
+        if at_hi:
+            return replace(self, points=pts, weights=wts, s_hi=max(self.s_hi, float(s_new.max())))
+        return replace(self, points=pts, weights=wts, s_lo=min(self.s_lo, float(s_new.min())))
 
 
 def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:

@@ -431,12 +431,7 @@ def _continued_seam(grey, seam: _Seam, at_hi: bool) -> _Seam | None:
     cont = _seam_end.continue_band(grey, cv, s_end, seam.half_width)
     if cont is None:
         return None
-    s_new, _ = seam.curve.to_frame(cont.points)
-    pts = np.concatenate([seam.points, cont.points])
-    wts = np.concatenate([seam.weights, np.full(len(cont.points), float(np.median(seam.weights)))])
-    if at_hi:
-        return replace(seam, points=pts, weights=wts, s_hi=max(seam.s_hi, float(s_new.max())))
-    return replace(seam, points=pts, weights=wts, s_lo=min(seam.s_lo, float(s_new.min())))
+    return seam.extended(cont.points, at_hi)
 
 
 def _soft_boundary_end(grey, seam: _Seam, at_hi: bool, settings: VisionSettings, end: _End, edges, cache):

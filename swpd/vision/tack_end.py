@@ -127,21 +127,13 @@ def end_beyond_tack(grey: np.ndarray, seam, at_hi: bool, settings, edges, cache)
     """The seam end at ``at_hi`` located beyond a tack (:func:`bridge_tack`): (end, the seam with
     the open stretch's points added), or None when there is no tack to bridge or the end
     located beyond it is not confident."""
-    from dataclasses import replace
-
     from .end import _end_curve, _locate_end
 
     cv, s_end, _ = _end_curve(seam, at_hi)
     bridge = bridge_tack(grey, cv, s_end, seam.half_width)
     if bridge is None:
         return None
-    s_new, _ = seam.curve.to_frame(bridge.points)
-    pts = np.concatenate([seam.points, bridge.points])
-    wts = np.concatenate([seam.weights, np.full(len(bridge.points), float(np.median(seam.weights)))])
-    if at_hi:
-        longer = replace(seam, points=pts, weights=wts, s_hi=max(seam.s_hi, float(s_new.max())))
-    else:
-        longer = replace(seam, points=pts, weights=wts, s_lo=min(seam.s_lo, float(s_new.min())))
+    longer = seam.extended(bridge.points, at_hi)
     end = _locate_end(grey, grey, edges, cache, longer, at_hi, settings, tack_span=(bridge.tack_from, bridge.band_from))
     if not end.ok or end.confidence < settings.min_confidence:
         return None
