@@ -116,12 +116,12 @@ def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
     """The seam's end along the seam at ``swp`` (``seam_px``: the seam's centre line, SWP end
     first, every ~2 px), or None when it cannot be read (the seam too short, the profiles
     leaving the image, no band inside, no side ending)."""
-    line = _resumes._continuation(swp, seam_px)
+    line = _resumes.continuation(swp, seam_px)
     if line is None:
         return None
     g = grey if grey.ndim == 2 else cv2.cvtColor(grey, cv2.COLOR_BGR2GRAY)
     along = np.arange(ALONG_FROM_PX, ALONG_TO_PX + 1e-9, ALONG_STEP_PX)
-    rows = _resumes._profiles(g, line, along)
+    rows = _resumes.across_profiles(g, line, along)
     if rows.min() < 0:
         return None
     mid = _resumes.PROFILE_HALF_PX

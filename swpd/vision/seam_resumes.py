@@ -74,7 +74,7 @@ class Continuation:
         return np.array([-self.d[1], self.d[0]])
 
 
-def _profiles(grey: np.ndarray, line: Continuation, along: np.ndarray) -> np.ndarray:
+def across_profiles(grey: np.ndarray, line: Continuation, along: np.ndarray) -> np.ndarray:
     """Grey profiles across ``line`` at every ``t`` of ``along``: an array
     (len(along), 2 * PROFILE_HALF_PX + 1), bilinear, -1 outside the image."""
     o = np.arange(-PROFILE_HALF_PX, PROFILE_HALF_PX + 1, dtype=float)
@@ -115,7 +115,7 @@ def _seam_like(rows: np.ndarray, inside: SeamProfile) -> np.ndarray:
             & (np.abs(side_a - inside.side_a) <= tol) & (np.abs(side_b - inside.side_b) <= tol))
 
 
-def _continuation(swp, seam_px) -> Continuation | None:
+def continuation(swp, seam_px) -> Continuation | None:
     """The seam carried on past the SWP: its direction there (pointing away from the EWP end)
     and its bend, the parabola ``bend t^2`` that best fits the last SEAM_FIT_PX of the centre
     line (``seam_px``: SWP end first, every ~2 px)."""
@@ -135,18 +135,18 @@ def _continuation(swp, seam_px) -> Continuation | None:
 def seam_resumes_past(grey: np.ndarray, swp, seam_px) -> SeamResumption | None:
     """Where the seam shows again past ``swp`` (``seam_px``: the seam's centre line, SWP end
     first), or None: the dark line ends at the SWP as a plate's end makes it end."""
-    line = _continuation(swp, seam_px)
+    line = continuation(swp, seam_px)
     if line is None:
         return None
     g = grey if grey.ndim == 2 else cv2.cvtColor(grey, cv2.COLOR_BGR2GRAY)
-    inside_rows = _profiles(g, line, -np.arange(INSIDE_FROM_PX, INSIDE_TO_PX))
+    inside_rows = across_profiles(g, line, -np.arange(INSIDE_FROM_PX, INSIDE_TO_PX))
     if inside_rows.min() < 0:
         return None
     inside = _profile_at(np.median(inside_rows, axis=0), PROFILE_HALF_PX)
     if inside is None or inside.depth <= 0:
         return None
     along = np.arange(2.0, RESUME_LOOK_PX)
-    seen = _seam_like(_profiles(g, line, along), inside)
+    seen = _seam_like(across_profiles(g, line, along), inside)
     run = 0
     for i, s in enumerate(seen):
         run = run + 1 if s else 0
