@@ -148,6 +148,7 @@ from . import faint_edge as _faint_edge
 from . import seam_retry as _seam_retry
 from . import fit as _fit
 from . import joint_evidence as _joint_evidence
+from . import lap_step_view as _lap_step_view
 from . import one_sided as _one_sided
 from . import seam_end as _seam_end
 from . import seam_resumes as _seam_resumes
@@ -292,6 +293,9 @@ class Analysis:
     ewp_jog_px: float | None = None
     # a lap / tee SWP's fit and agree factors by the strict rules (:mod:`.joint_evidence`)
     strict_factors: dict = field(default_factory=dict)
+    # a declared lap refused only because its top edges show no step at either end
+    # (:mod:`.lap_step_view`: the pair's other view may show it)
+    lap_step_unseen: bool = False
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -546,9 +550,10 @@ def _locate_swp_end(an: Analysis, seam: _Seam, swp_at_hi: bool, settings: Vision
     return end, seam, edges, cache
 
 
-def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) -> None:
+def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) -> bool:
     """The joint is the same at both ends: a step at the EWP refuses a butt's SWP, none at
-    either end a declared lap's (the ``band`` factor)."""
+    either end a declared lap's (the ``band`` factor). Returns whether that last refusal was
+    the band's only one."""
     joint = getattr(settings, "joint", "auto")
     # (also for a declared butt / V joint, which accepts a stagger at the SWP: a lap declared a
     # butt by mistake shows its step at one end at least - test_joints' lap view)
@@ -569,10 +574,13 @@ def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) ->
         # views; butt, V, S-curve <= 0.5 px)
         ewp_jog = ewp.jog if ewp.ok and ewp.swp is not None else 0.0
         if max(end.jog, ewp_jog) <= STEP_JOG_PX:
+            band_only = end.factors.get("band", 1.0) >= 1.0
             end.factors["band"] = min(end.factors.get("band", 1.0), 0.05)
             end.confidence = float(np.prod(list(end.factors.values())))
             end.reason = (f"vision.joint is lap but the plates' top edges show no step at either end "
                           f"({end.jog:.1f} / {ewp_jog:.1f} px): is the workpiece a lap joint?")
+            return band_only
+    return False
 
 
 def _report_ends(an: Analysis, end: _End, ewp: _End, cv: _fit.Curve, seam: _Seam, settings: VisionSettings) -> None:
@@ -622,7 +630,7 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
     t = time.perf_counter()
     ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
     tm["ewp"] = (time.perf_counter() - t) * 1e3
-    _check_joint_at_both_ends(end, ewp, settings)
+    an.lap_step_unseen = _check_joint_at_both_ends(end, ewp, settings)
     if not end.ok:
         # (no EWP either: a seam whose SWP end is not found may not be the seam - a tee's web
         # face taken for it reported an "EWP" 330 px off)
@@ -746,6 +754,12 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
                 redo.detection.reason = (f"the other image shows a {this.joint} joint; this one is not found as one"
                                          + (f" ({redo.detection.reason})" if redo.detection.reason else ""))
     dl, dr = an_l.detection, an_r.detection
+    if getattr(settings, "joint", "auto") == "lap" and (an_l.lap_step_unseen or an_r.lap_step_unseen):
+        # a declared lap's step may show in one view only (:mod:`.lap_step_view`; a view so
+        # refused is not ok, so at most one of the two is lifted)
+        if _lap_step_view.views_match(dl.swp_px, dr.swp_px, calib):
+            for this_an, other_an in ((an_l, an_r), (an_r, an_l)):
+                _lap_step_view.lift_unseen_step(this_an, other_an, STEP_JOG_PX, settings.min_confidence)
     # The joint is the workpiece's, not the view's: a stepped (lap / tee) band seen in one image
     # condemns the other image's result too - from its angle the step may not show, but its
     # band centre is just as biased (bench, lap-steel: the left views' step is invisible).
