@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import bright_web as _bright_web
 from . import fit as _fit
 from .frames import _local, _pixels_box
 
@@ -108,7 +109,7 @@ def _stepped_swp(geo: _BandGeometry, lower: int, joint: str, grey: np.ndarray):
             quality = min(quality, 0.3)
         lower_edge = geo.lap_edge(lower) if geo.lap_edge is not None else res[lower]
     else:
-        if not web_face:
+        if not web_face and not _bright_web.web_face_optional():
             return "no wide web face beside the crevice (is the workpiece a tee joint?)"
         lower_edge = res[lower]
     b0, b1, _ = lower_edge

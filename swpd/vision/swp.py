@@ -142,6 +142,7 @@ import numpy as np
 
 from ..config import VisionSettings
 from . import boundary as _boundary
+from . import bright_web as _bright_web
 from . import confidence as _conf
 from . import edges as _edges
 from . import faint_edge as _faint_edge
@@ -753,6 +754,10 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
             if not redo.detection.ok:
                 redo.detection.reason = (f"the other image shows a {this.joint} joint; this one is not found as one"
                                          + (f" ({redo.detection.reason})" if redo.detection.reason else ""))
+    if getattr(settings, "joint", "auto") == "tee":
+        # a web as bright as the flange shows no web face: both views must agree (:mod:`.bright_web`)
+        an_l, an_r = _bright_web.rescue_pair(
+            an_l, an_r, lambda side: analyse(left if side == "left" else right, settings), calib)
     dl, dr = an_l.detection, an_r.detection
     if getattr(settings, "joint", "auto") == "lap" and (an_l.lap_step_unseen or an_r.lap_step_unseen):
         # a declared lap's step may show in one view only (:mod:`.lap_step_view`; a view so
