@@ -46,7 +46,7 @@ class _Seam:
         return replace(self, points=pts, weights=wts, s_lo=min(self.s_lo, float(s_new.min())))
 
 
-def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:
+def _find_seam(grey: np.ndarray, settings: VisionSettings, maps: "LineMaps | None" = None) -> tuple[_Seam | None, str]:
     """The seam: the best long, thin dark line with plate on both sides (ridge map, components).
 
     At half resolution. A tee's crevice runs beside the web's face, much darker than a plate,
@@ -55,12 +55,12 @@ def _find_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None
     the seam there: analysed as a tee, :func:`_find_thin_seam` goes first and this is the
     second chance.
     """
-    return _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD)
+    return _find_seam_at(grey, settings, 2, FIRST_PASS_DEPTH_MAD, maps=maps)
 
 
-def _find_thin_seam(grey: np.ndarray, settings: VisionSettings) -> tuple[_Seam | None, str]:
+def _find_thin_seam(grey: np.ndarray, settings: VisionSettings, maps: "LineMaps | None" = None) -> tuple[_Seam | None, str]:
     """The second pass of :func:`_find_seam` (full resolution, thin lines, lower threshold)."""
-    return _find_seam_at(grey, settings, 1, SECOND_PASS_DEPTH_MAD)
+    return _find_seam_at(grey, settings, 1, SECOND_PASS_DEPTH_MAD, maps=maps)
 
 
 #: Neighbouring pixels of a dark-line component whose ridge directions differ by more than this
@@ -419,18 +419,52 @@ def _open_seam(pts: np.ndarray, wts: np.ndarray, depth: float, ridge: np.ndarray
     return _Seam(curve, pts, wts, float(np.clip(hw, 0.5, max_w)), False, depth, s_lo, s_hi, None), ""
 
 
+@dataclass(frozen=True)
+class _LineMap:
+    """One pass's dark lines in an image before any depth threshold or choice among them: the
+    ridge map, its coherent pixels and their components (None where there are none)."""
+
+    rm: _RidgeMap
+    pix: _CoherentPixels | None
+    comps: _Components | None
+
+
+def _line_map(grey: np.ndarray, settings: VisionSettings, scale: int) -> _LineMap:
+    rm = _ridge_map(grey, settings, scale)
+    pix = _coherent_pixels(rm.ridge, rm.thr) if rm.rmax >= 8.0 else None
+    comps = _components(rm.ridge, pix, scale) if pix is not None else None
+    return _LineMap(rm, pix, comps)
+
+
+class LineMaps:
+    """The dark-line maps of one image (:class:`_LineMap`), each made on first use and kept.
+
+    One image is searched for its seam several times: the first pass, the retried ranks
+    (:mod:`.seam_retry`), the lap and tee analyses of auto mode, the other view's joint in a pair.
+    The map depends only on the image, the scale and ``max_seam_width_px``, and the passes only
+    read it, so it is made once (~5 ms of a detection each time it is not)."""
+
+    def __init__(self, grey: np.ndarray):
+        self.grey = grey
+        self._maps: dict[tuple[int, float], _LineMap] = {}
+
+    def at(self, grey: np.ndarray, settings: VisionSettings, scale: int) -> _LineMap:
+        if grey is not self.grey:  # (another image: nothing kept for it)
+            return _line_map(grey, settings, scale)
+        key = (scale, float(settings.max_seam_width_px))
+        if key not in self._maps:
+            self._maps[key] = _line_map(grey, settings, scale)
+        return self._maps[key]
+
+
 def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_mad: float,
-                  rank: int = 0) -> tuple[_Seam | None, str]:
+                  rank: int = 0, maps: LineMaps | None = None) -> tuple[_Seam | None, str]:
     """One pass of :func:`_find_seam` on the image reduced by ``scale`` (2: pyrDown, 1: as is).
 
-    ``rank``: the candidate line of that rank (0: the best) is the seam (:mod:`.seam_retry`)."""
-    rm = _ridge_map(grey, settings, scale)
-    if rm.rmax < 8.0:
-        return None, "no seam: no dark line in the image"
-    pix = _coherent_pixels(rm.ridge, rm.thr)
-    if pix is None:
-        return None, "no seam: no dark line in the image"
-    comps = _components(rm.ridge, pix, scale)
+    ``rank``: the candidate line of that rank (0: the best) is the seam (:mod:`.seam_retry`);
+    ``maps``: the image's line maps made so far (:class:`LineMaps`)."""
+    lines = maps.at(grey, settings, scale) if maps is not None else _line_map(grey, settings, scale)
+    rm, pix, comps = lines.rm, lines.pix, lines.comps
     if comps is None:
         return None, "no seam: no dark line in the image"
     score = _component_scores(comps, rm, grey, settings, scale, depth_mad, rank)

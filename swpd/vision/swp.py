@@ -156,6 +156,7 @@ from . import tack_end as _tack_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
     FIRST_PASS_DEPTH_MAD,
+    LineMaps,
     SECOND_PASS_DEPTH_MAD,
     SECOND_PASS_SE_PX,
     _extend_end,
@@ -292,6 +293,8 @@ class Analysis:
     ewp_jog_px: float | None = None
     # a lap / tee SWP's fit and agree factors by the strict rules (:mod:`.joint_evidence`)
     strict_factors: dict = field(default_factory=dict)
+    # the image's dark-line maps, shared by every seam search in it (:class:`.seam.LineMaps`)
+    line_maps: LineMaps | None = None
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -306,12 +309,16 @@ def _fail(det: ImageDetection, reason: str, t0: float) -> ImageDetection:
     return det
 
 
-def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> Analysis:
-    """:func:`detect_swp` plus the intermediate results (seam fit, grey image)."""
+def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None,
+            line_maps: LineMaps | None = None) -> Analysis:
+    """:func:`detect_swp` plus the intermediate results (seam fit, grey image). ``line_maps``:
+    those of an earlier analysis of the same image (:class:`.seam.LineMaps`), reused."""
     t0 = time.perf_counter()
     grey = _edges.to_grey(image)  # ValueError for non-images
     det = ImageDetection()
-    an = Analysis(det, grey)
+    if line_maps is None or line_maps.grey is not grey:
+        line_maps = LineMaps(grey)
+    an = Analysis(det, grey, line_maps=line_maps)
     h, w = grey.shape
     probe = grey[::4, ::4]
     if np.count_nonzero(probe >= 254) / probe.size > 0.6:  # = np.mean (an exact count)
@@ -344,7 +351,7 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> A
     else:
         alts = ("tee",) if d.swp_px is None else ()
     for alt in alts:
-        an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
+        an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey, line_maps=an.line_maps),
                                 replace(settings, joint=alt), reference_px, t0)
         if an_alt.detection.ok and _joint_evidence.inferred_confident(
                 an_alt.detection.confidence, an_alt.detection.factors, an_alt.strict_factors, settings.min_confidence):
@@ -374,7 +381,8 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
     if getattr(settings, "joint", "auto") == "tee":
         first, second = second, first
     t = time.perf_counter()
-    seam, why = first(grey, settings)
+    maps = an.line_maps
+    seam, why = first(grey, settings, maps)
     tm["seam"] = (time.perf_counter() - t) * 1e3
     if seam is not None:
         an = _analyse_seam(an, seam, settings, reference_px, t0)
@@ -382,9 +390,9 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
             return an
         if _seam_retry.worth_retrying(an.detection, NO_BOUNDARY) and getattr(settings, "joint", "auto") != "tee":
             alt = _seam_retry.next_confident_seam(
-                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
-                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings,
-                                        reference_px, t0))
+                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank, maps),
+                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), s,
+                                        settings, reference_px, t0))
             if alt is not None:
                 return alt
     if getattr(settings, "joint", "auto") != "tee":
@@ -395,10 +403,11 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         return an
     # Second chance. Taken only when it gives a result: otherwise the first pass's reason stands.
     t = time.perf_counter()
-    seam2, why2 = second(grey, settings)
+    seam2, why2 = second(grey, settings, maps)
     tm["seam_thin"] = (time.perf_counter() - t) * 1e3
     if seam2 is not None:
-        an2 = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), seam2, settings, reference_px, t0)
+        an2 = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), seam2, settings,
+                            reference_px, t0)
         # Where the first pass located a SWP (doubtful), the second pass's must be that one: a
         # line ending elsewhere is another line (a web's top edge was analysed as a tee's seam
         # 100 px off the doubtful SWP, at confidence 0.68)
@@ -739,7 +748,7 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
     for this, other_an, img in ((dl, an_r, right), (dr, an_l, left)):
         other = other_an.detection
         if this.ok and this.joint and other.ok and other.joint != this.joint:
-            redo = analyse(img, replace(settings, joint=this.joint))
+            redo = analyse(img, replace(settings, joint=this.joint), line_maps=other_an.line_maps)
             redo.detection.joint = this.joint
             other_an.detection = redo.detection
             if not redo.detection.ok:

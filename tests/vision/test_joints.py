@@ -202,7 +202,7 @@ def test_pair_analyses_both_images_as_the_joint_one_of_them_shows(monkeypatch):
     calls = []
     real = vswp.analyse
 
-    def fake(img, settings, ref=None):
+    def fake(img, settings, ref=None, line_maps=None):
         calls.append(settings.joint)
         if settings.joint == "lap":
             return vswp.Analysis(vswp.ImageDetection(swp_px=(1.0, 2.0), ok=True, confidence=0.9, joint="lap"))
