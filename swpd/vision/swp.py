@@ -315,51 +315,61 @@ def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None,
     those of an earlier analysis of the same image (:class:`.seam.LineMaps`), reused."""
     t0 = time.perf_counter()
     grey = _edges.to_grey(image)  # ValueError for non-images
-    det = ImageDetection()
     if line_maps is None or line_maps.grey is not grey:
         line_maps = LineMaps(grey)
-    an = Analysis(det, grey, line_maps=line_maps)
-    h, w = grey.shape
+    an = Analysis(ImageDetection(), grey, line_maps=line_maps)
+    unusable = _unusable_image(grey)
+    if unusable:
+        _fail(an.detection, unusable, t0)
+        return an
+    an = _analyse_joint(an, settings, reference_px, t0)
+    if getattr(settings, "joint", "auto") != "auto" or an.detection.ok or an.detection.closed:
+        return an
+    return _analyse_as_inferred_joint(an, settings, reference_px, t0)
+
+
+def _unusable_image(grey: np.ndarray) -> str:
+    """Why the image holds nothing to analyse (saturated, blank), else ""."""
     probe = grey[::4, ::4]
     if np.count_nonzero(probe >= 254) / probe.size > 0.6:  # = np.mean (an exact count)
-        _fail(det, "saturated image", t0)
-        return an
+        return "saturated image"
     # OpenCV's standard deviation (~5x faster) decides unless it is within 1e-6 of the limit,
     # numpy's then (the two differ by rounding only, ~1e-12 relative)
     std = float(cv2.meanStdDev(probe)[1][0, 0])
     if abs(std - 2.0) < 1e-6:
         std = float(probe.std())
-    if std < 2.0:
-        _fail(det, "blank image (no contrast)", t0)
-        return an
-    joint = getattr(settings, "joint", "auto")
-    an = _analyse_joint(an, settings, reference_px, t0)
-    if joint != "auto" or an.detection.ok or an.detection.closed:
-        return an
-    # auto: the images tell the joint. A stepped band (the band factor refused it: the plates'
-    # top edges step at an end, or one band edge is soft) is looked at as a lap; no seam or no
-    # boundary found (a tee's web face taken for the seam, its crevice too faint) as a tee. The
-    # lap and tee analyses check their own signature (a step at either end; a wide web face),
-    # so a butt or V joint refused for other reasons is not turned into one.
-    # A lap only when the band alone refused it: an occluded or misfitted butt view (other factors
-    # low too) looked at as a lap could pass (bench_stereo: an occluded S-curve view, 7 px off at
-    # confidence 0.70); the lap views' other factors are >= 0.79 on the bench.
-    d = an.detection
+    return "blank image (no contrast)" if std < 2.0 else ""
+
+
+def _joints_to_infer(d: ImageDetection, min_confidence: float) -> tuple[str, ...]:
+    """The joints auto mode looks at a refused view as. A stepped band (the band factor refused
+    it: the plates' top edges step at an end, or one band edge is soft) is looked at as a lap; no
+    seam or no boundary found (a tee's web face taken for the seam, its crevice too faint) as a
+    tee. The lap and tee analyses check their own signature (a step at either end; a wide web
+    face), so a butt or V joint refused for other reasons is not turned into one.
+    A lap only when the band alone refused it: an occluded or misfitted butt view (other factors
+    low too) looked at as a lap could pass (bench_stereo: an occluded S-curve view, 7 px off at
+    confidence 0.70); the lap views' other factors are >= 0.79 on the bench."""
     others = math.prod(v for k, v in d.factors.items() if k != "band")
     if d.factors.get("band", 1.0) < 0.5:
-        alts = ("lap", "tee") if others >= settings.min_confidence else ("tee",)
-    else:
-        alts = ("tee",) if d.swp_px is None else ()
-    for alt in alts:
-        an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey, line_maps=an.line_maps),
-                                replace(settings, joint=alt), reference_px, t0)
+        return ("lap", "tee") if others >= min_confidence else ("tee",)
+    return ("tee",) if d.swp_px is None else ()
+
+
+def _analyse_as_inferred_joint(an: Analysis, settings: VisionSettings, reference_px, t0: float) -> Analysis:
+    """Auto mode, the view refused as the joint it was taken for: the images tell the joint
+    (:func:`_joints_to_infer`); the first inferred joint found confidently, else ``an``."""
+    d = an.detection
+    for alt in _joints_to_infer(d, settings.min_confidence):
+        fresh = Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), an.grey, line_maps=an.line_maps)
+        an_alt = _analyse_joint(fresh, replace(settings, joint=alt), reference_px, t0)
         if an_alt.detection.ok and _joint_evidence.inferred_confident(
                 an_alt.detection.confidence, an_alt.detection.factors, an_alt.strict_factors, settings.min_confidence):
             lap = _joint_evidence.lap_step_evidence(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
             if alt != "lap" or lap.shown:
                 break
             # (refused, and no tee tried: the step was there, it is the joint that is unclear)
-            an.detection.reason = f"not analysed as a lap joint: {lap.reason}; {an.detection.reason}"
+            d.reason = f"not analysed as a lap joint: {lap.reason}; {d.reason}"
             return an
     else:
         return an
