@@ -491,18 +491,28 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
     best = StepEdge(np.array([p1[3], p1[4]]), 0.0, float(p1[0]), float(p1[1]), float(p1[1]), float(p1[2]), float(np.sqrt(cost1 / len(v))), len(v), False)
     if not double or (not strip and best.rms <= 1.5 * noise + 0.5):
         return best
-    # residual structure beyond the first edge suggests a second level: a side wall, or (strip)
-    # the shadowed strip of table next to the plate. A strip's second step has its own blur (a
-    # cast shadow's penumbra, the wall's shading) and its far level a ramp (the contact shadow's
-    # recovery): with the first step's blur and a flat far level the fit trades the first edge's
-    # position against the misfit beyond it. Without ``strip``: one blur, a flat far level.
+    found = _double_step_fit(s, t, v, b0, p1, T0, strip)
+    if found is None:
+        return best
+    return _kept_double_step(found[0], found[1], cost1, strip, len(v)) or best
+
+
+def _double_step_fit(s, t, v, b0: float, p1: np.ndarray, T0: float, strip: bool):
+    """:func:`fit_step_edge`'s double step from its single step ``p1``: (parameters, cost) of the
+    best start, None when none fits in the samples.
+
+    Residual structure beyond the first edge suggests a second level: a side wall, or (strip)
+    the shadowed strip of table next to the plate. A strip's second step has its own blur (a
+    cast shadow's penumbra, the wall's shading) and its far level a ramp (the contact shadow's
+    recovery): with the first step's blur and a flat far level the fit trades the first edge's
+    position against the misfit beyond it. Without ``strip``: one blur, a flat far level."""
     smax = float(s.max())
     best_d = None
     for h0 in STRIP_STARTS if strip else (2.5, 6.0):
         if p1[3] + h0 > smax - 1:
             continue
         g_hi = 20.0 if strip else 0.0
-        lo2 = np.array([-50, -50, -50, 0.3, b0 - 5, -3.0, 0.8 if strip else 1.0, 0.3, -g_hi])
+        lo2 = np.array([-50, -50, -50, 0.3, b0 - 5, -3.0, _double_min_height(strip), 0.3, -g_hi])
         hi2 = np.array([320, 320, 320, 4.0, b0 + 5, 3.0, 30.0, 4.0, g_hi])
         mid = float(fast_median(v[(s > p1[3] + 0.5) & (s < p1[3] + h0)])) if np.any((s > p1[3] + 0.5) & (s < p1[3] + h0)) else T0
         if strip:
@@ -512,14 +522,22 @@ def fit_step_edge(s: np.ndarray, t: np.ndarray, values: np.ndarray, b0: float = 
             p2 = np.concatenate([q2, [q2[3], 0.0]])
         if best_d is None or cost2 < best_d[1]:
             best_d = (p2, cost2)
-    if best_d is not None:
-        p2, cost2 = best_d
-        P, W, T, sig, c0, c1, hgt, sig2, gT = p2
-        # keep the double step only if it explains clearly more and both steps are real
-        gain_ok = cost2 < STRIP_GAIN * cost1 and hgt <= STRIP_MAX_PX if strip else cost2 < 0.6 * cost1
-        if gain_ok and abs(W - P) > 6 and abs(T - W) > 6 and hgt >= lo2[6]:
-            return StepEdge(np.array([c0, c1]), float(hgt), float(P), float(W), float(T), float(sig), float(np.sqrt(cost2 / len(v))), len(v), True)
-    return best
+    return best_d
+
+
+def _double_min_height(strip: bool) -> float:
+    """The double step's least height (px): a strip's may be narrower than a side wall's."""
+    return 0.8 if strip else 1.0
+
+
+def _kept_double_step(p2: np.ndarray, cost2: float, cost1: float, strip: bool, n: int) -> StepEdge | None:
+    """The double step ``p2`` as a StepEdge when it explains clearly more than the single step
+    (cost ``cost1``) and both its steps are real, else None."""
+    P, W, T, sig, c0, c1, hgt, sig2, gT = p2
+    gain_ok = cost2 < STRIP_GAIN * cost1 and hgt <= STRIP_MAX_PX if strip else cost2 < 0.6 * cost1
+    if gain_ok and abs(W - P) > 6 and abs(T - W) > 6 and hgt >= _double_min_height(strip):
+        return StepEdge(np.array([c0, c1]), float(hgt), float(P), float(W), float(T), float(sig), float(np.sqrt(cost2 / n)), n, True)
+    return None
 
 
 @dataclass(frozen=True)
