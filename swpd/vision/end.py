@@ -880,27 +880,17 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     beta = _boundary_lines(bcurves, o, u, nrm)
     if beta is None:
         return None
-    # the EWP (light) is an extra, reported at lower precision: a smaller patch halves its fits
-    half_box = 18 if light else 26
-    if tack_span is not None:  # the patch reaches the band before the tack
-        half_box += int(math.ceil(float(np.linalg.norm(np.subtract(*tack_span)))))
+    half_box = _patch_half_box(light, tack_span)
     patch = _band_patch(grey_f, o, u, nrm, hw, beta, half_box, tack_span)
     if patch is None:
         return None
     prof, ms = patch.prof, patch.ms
     wfit = max(prof.width, 0.0)
     edges = _TopEdgeFits(beta, prof, wfit / 2 + 2.0 * prof.blur + 0.5, light)
-    res, plain = edges.fit(patch.sg, patch.tu, patch.vals, TOP_EDGE_ACROSS_PX)
-    if not res:
+    lines = _top_edge_lines(edges, patch, light, getattr(settings, "joint", "auto"))
+    if lines is None:
         return None
-    for side in (-1, 1):
-        if side not in res:
-            res[side] = res[-side]
-    # a faint side's line is pulled off by the plate's texture: the clear side's is used for both
-    # (auto mode only: a declared butt accepts a stagger, a lap or tee needs both lines)
-    faint = None if light or getattr(settings, "joint", "auto") != "auto" else _faint.faint_side(res, STEP_JOG_PX)
-    if faint is not None:
-        res[faint] = res[-faint]
+    res, plain, faint = lines
     corners_loc = _local_corners(res, prof, wfit, hw)
     if corners_loc is None:
         return None
@@ -910,17 +900,9 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     cw_plain = {s: cw[s] + (plain[s] - res[s][0]) * u if s in plain else cw[s] for s in (-1, 1)}
     swp = 0.5 * (cw[-1] + cw[1])
     qual = _fit_qualities(prof, res, patch.vals, wfit, corners_loc)
-    bdirs = {}
-    for side in (-1, 1):
-        d = res[side][1] * u + nrm
-        bdirs[side] = side * d / math.sqrt(d.dot(d))  # = np.linalg.norm(d)
-    # The two plates' top edges meet the seam at the same point in a butt or V joint: their
-    # lines, fitted on each side, agree at the seam. A lap's upper plate (a tee's web) stands
-    # above the lower plate: its top edge is displaced along the seam by the step's height.
+    bdirs = _boundary_directions(res, u, nrm)
     two_sides = len(set(id(v) for v in res.values())) == 2
-    jog = float(abs(res[1][0] - res[-1][0])) if two_sides else 0.0
-    if two_sides and jog > STEP_JOG_PX and _edge_slope.JOG_AT_COARSE_SLOPE:
-        jog = _edge_slope.jog_at_coarse_slope(edges, patch.sg, patch.tu, patch.vals, TOP_EDGE_ACROSS_PX, jog)
+    jog = _top_edge_jog(edges, patch, res) if two_sides else 0.0
     sg, tu, vals = patch.sg[ms], patch.tu[ms], patch.vals[ms]
     # (only narrow bands are judged by their edge blurs: see the ``band`` factor)
     blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg, tu, vals, prof)
@@ -933,6 +915,52 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
         geo.lap_edge = functools.partial(_lap_edge, grey_f, o, u, nrm, half_box, edges, res)
     return _Refined(swp, [cw[-1], cw[1]], qual.fit, qual.contrast, qual.symmetry, (2 if two_sides else 1), bdirs, jog, wfit,
                     blurs, [cw_plain[-1], cw_plain[1]], geo, _edge_slope.coarse_directions(beta, u, nrm))
+
+
+def _patch_half_box(light: bool, tack_span) -> int:
+    """Half the side (px) of the refinement's patch: the EWP (light) is an extra, reported at
+    lower precision, and a smaller patch halves its fits; with a tack the patch reaches the band
+    before the tack."""
+    half_box = 18 if light else 26
+    if tack_span is not None:
+        half_box += int(math.ceil(float(np.linalg.norm(np.subtract(*tack_span)))))
+    return half_box
+
+
+def _top_edge_lines(edges: "_TopEdgeFits", patch, light: bool, joint: str):
+    """The plates' top edge lines per side (a side with none takes the other's), the plain fits'
+    positions and the faint side (None); None when no line was fitted."""
+    res, plain = edges.fit(patch.sg, patch.tu, patch.vals, TOP_EDGE_ACROSS_PX)
+    if not res:
+        return None
+    for side in (-1, 1):
+        if side not in res:
+            res[side] = res[-side]
+    # a faint side's line is pulled off by the plate's texture: the clear side's is used for both
+    # (auto mode only: a declared butt accepts a stagger, a lap or tee needs both lines)
+    faint = None if light or joint != "auto" else _faint.faint_side(res, STEP_JOG_PX)
+    if faint is not None:
+        res[faint] = res[-faint]
+    return res, plain, faint
+
+
+def _boundary_directions(res: dict, u: np.ndarray, nrm: np.ndarray) -> dict:
+    """Per side, the unit direction of its top edge line, pointing away from the seam."""
+    bdirs = {}
+    for side in (-1, 1):
+        d = res[side][1] * u + nrm
+        bdirs[side] = side * d / math.sqrt(d.dot(d))  # = np.linalg.norm(d)
+    return bdirs
+
+
+def _top_edge_jog(edges: "_TopEdgeFits", patch, res: dict) -> float:
+    """How far apart (px along the seam) the two sides' top edge lines meet the seam. They meet
+    at one point in a butt or V joint; a lap's upper plate (a tee's web) stands above the lower
+    plate, its top edge displaced along the seam by the step's height."""
+    jog = float(abs(res[1][0] - res[-1][0]))
+    if jog > STEP_JOG_PX and _edge_slope.JOG_AT_COARSE_SLOPE:
+        jog = _edge_slope.jog_at_coarse_slope(edges, patch.sg, patch.tu, patch.vals, TOP_EDGE_ACROSS_PX, jog)
+    return jog
 
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:
