@@ -122,8 +122,9 @@ refused with that reason).
 
 Known limits (bench/bench_detect.py measures them): a lap seen from the side of its upper
 plate (the face hidden) and a tee whose web face is as bright as the flange are not covered
-by the bench scenes (the second would rely on the crisp-edge and fit tests alone: its
-``flange`` factor would refuse the doubtful views); a tee's thin-line pass costs ~10 ms more.
+by the bench scenes (the second is found only as a declared tee whose two views agree,
+:mod:`.bright_web`; its ``flange`` factor refuses the doubtful views); a tee's thin-line pass
+costs ~10 ms more. A declared lap's step seen in one view only: :mod:`.lap_step_view`.
 A plate's end face seen edge-on beside the SWP (a dark strip along the boundary) can join the
 seam's ridge component; the component is then split where its direction jumps and the part with
 plate on both sides is kept (:func:`_seam_part_at_bend`). A tee view where the thin-line pass
