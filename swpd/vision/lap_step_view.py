@@ -5,7 +5,7 @@ show no step at either seam end: a butt or V joint declared a lap by mistake has
 the shoulder model splits a plain band (SWPs up to 3 px off). But a lap's step is the upper
 plate's height seen along the seam, and from one camera of a pair it can project to nothing
 (random cells 1192, 1233, 1250: one view 0.0-0.3 px, the other 2.2-2.6 px, both SWPs within
-0.4 px of the truth). A butt joint's plates do not do that: a stagger of their ends lies in the
+0.45 px of the truth). A butt joint's plates do not do that: a stagger of their ends lies in the
 plates' plane and shows as a step in every view (:mod:`.faint_edge`). So the step seen, and the
 lap's SWP confidently located, in the pair's other view shows the workpiece is the lap it was
 declared, and the view without the step is judged by its other factors.
