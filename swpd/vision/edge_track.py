@@ -14,7 +14,6 @@ corner, where an occluder's silhouette would have to be on the line).
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,11 +100,14 @@ def _running_median(offset: np.ndarray, good: np.ndarray) -> np.ndarray:
     k = TRACK_SMOOTH_SAMPLES // 2
     o = np.where(good, offset, np.nan)
     padded = np.concatenate([np.full(k, np.nan), o, np.full(k, np.nan)])
-    windows = np.lib.stride_tricks.sliding_window_view(padded, TRACK_SMOOTH_SAMPLES)
-    with warnings.catch_warnings():  # (a window of unseen samples only: 0 below)
-        warnings.simplefilter("ignore", RuntimeWarning)
-        smooth = np.nanmedian(windows, axis=1)
-    return np.where(np.isfinite(smooth), smooth, 0.0)
+    # each window sorted (its unseen samples, NaN, last) and its seen samples' middle taken: the
+    # values of np.nanmedian over the windows, without its per-row masked-array path (~10x slower)
+    windows = np.sort(np.lib.stride_tricks.sliding_window_view(padded, TRACK_SMOOTH_SAMPLES), axis=1)
+    seen = np.count_nonzero(~np.isnan(windows), axis=1)
+    rows = np.arange(len(windows))
+    lo = windows[rows, np.maximum((seen - 1) // 2, 0)]
+    hi = windows[rows, seen // 2]
+    return np.where(seen > 0, (lo + hi) / 2, 0.0)  # (a window of unseen samples only: 0)
 
 
 def inside_count(shape, *point_sets: np.ndarray) -> int:

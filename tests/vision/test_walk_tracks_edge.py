@@ -81,3 +81,20 @@ def test_an_occluder_continuing_the_tracked_edge_is_still_one():
     img, _ = _bent_edge_joint(1.5, occluder=True)
     det = vswp.detect_swp(img, VisionSettings())
     assert not det.ok or det.factors["occlusion"] < 0.5
+
+
+def test_the_running_median_is_numpys_nanmedian_over_the_seen_samples():
+    import warnings
+
+    rng = np.random.default_rng(7)
+    k = edge_track.TRACK_SMOOTH_SAMPLES // 2
+    for _ in range(300):
+        n = int(rng.integers(1, 120))
+        offset = rng.normal(0.0, 3.0, n).round(int(rng.integers(0, 3)))
+        good = rng.random(n) < rng.random()
+        padded = np.concatenate([np.full(k, np.nan), np.where(good, offset, np.nan), np.full(k, np.nan)])
+        windows = np.lib.stride_tricks.sliding_window_view(padded, edge_track.TRACK_SMOOTH_SAMPLES)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            expected = np.nan_to_num(np.nanmedian(windows, axis=1), nan=0.0)
+        assert np.array_equal(edge_track._running_median(offset, good), expected)
