@@ -751,11 +751,21 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
     """
     an_l = analyse(left, settings)
     an_r = analyse(right, settings)
+    _one_joint_for_both(an_l, an_r, left, right, settings)
     dl, dr = an_l.detection, an_r.detection
-    # auto mode: one workpiece, one joint. When one image was found as a lap or tee and the other
-    # as a butt joint (its view hides the step), the other is analysed as that joint too - and
-    # refused if it is not found so: its butt result would be the biased band centre.
-    for this, other_an, img in ((dl, an_r, right), (dr, an_l, left)):
+    _stepped_band_condemns_other(dl, dr)
+    for this, other in ((dl, dr), (dr, dl)):
+        _faint_edge.confirm_by_other_view(this, other, settings.min_confidence)
+    if dl.closed or dr.closed:
+        dr = _closed_pair_right(an_l, an_r, calib, settings)
+    return dl, dr
+
+
+def _one_joint_for_both(an_l: Analysis, an_r: Analysis, left, right, settings: VisionSettings) -> None:
+    """Auto mode: one workpiece, one joint. When one image was found as a lap or tee and the other
+    as a butt joint (its view hides the step), the other is analysed as that joint too - and
+    refused if it is not found so: its butt result would be the biased band centre."""
+    for this, other_an, img in ((an_l.detection, an_r, right), (an_r.detection, an_l, left)):
         other = other_an.detection
         if this.ok and this.joint and other.ok and other.joint != this.joint:
             redo = analyse(img, replace(settings, joint=this.joint), line_maps=other_an.line_maps)
@@ -764,10 +774,12 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
             if not redo.detection.ok:
                 redo.detection.reason = (f"the other image shows a {this.joint} joint; this one is not found as one"
                                          + (f" ({redo.detection.reason})" if redo.detection.reason else ""))
-    dl, dr = an_l.detection, an_r.detection
-    # The joint is the workpiece's, not the view's: a stepped (lap / tee) band seen in one image
-    # condemns the other image's result too - from its angle the step may not show, but its
-    # band centre is just as biased (bench, lap-steel: the left views' step is invisible).
+
+
+def _stepped_band_condemns_other(dl: ImageDetection, dr: ImageDetection) -> None:
+    """The joint is the workpiece's, not the view's: a stepped (lap / tee) band seen in one image
+    condemns the other image's result too - from its angle the step may not show, but its band
+    centre is just as biased (bench, lap-steel: the left views' step is invisible)."""
     for this, other, name in ((dl, dr, "left"), (dr, dl, "right")):
         rest = [v for k, v in this.factors.items() if k != "band"]
         # only a credible step: the image is otherwise good (not saturated, occluded, noisy)
@@ -775,22 +787,24 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
             other.ok = False
             other.confidence = min(other.confidence, this.confidence)
             other.reason = f"the {name} image shows a stepped seam band ({this.reason})"
-    for this, other in ((dl, dr), (dr, dl)):
-        _faint_edge.confirm_by_other_view(this, other, settings.min_confidence)
-    if dl.closed or dr.closed:
-        if not (dl.closed and dl.swp_px is not None):
-            dr.ok = False
-            dr.reason = dr.reason or "closed seam: no left SWP to match"
-            return dl, dr
-        if an_r.seam is None or not an_r.seam.closed:
-            dr.ok = False
-            dr.reason = "closed seam in the left image but not in the right"
-            return dl, dr
-        if calib is None:
-            dr.ok = False
-            dr.reason = "closed seam: the right match needs the calibration (epipolar line)"
-            return dl, dr
-        t0 = time.perf_counter()
-        dr = _closed_match_right(an_r, dl, an_l, calib, settings)
-        dr.timings_ms["epipolar"] = (time.perf_counter() - t0) * 1e3
-    return dl, dr
+
+
+def _closed_pair_right(an_l: Analysis, an_r: Analysis, calib, settings: VisionSettings) -> ImageDetection:
+    """A closed seam's right result: where the left SWP's epipolar line crosses the right seam
+    (paper section 2.2), or the right detection refused with the reason it cannot be matched."""
+    dl, dr = an_l.detection, an_r.detection
+    why = ""
+    if not (dl.closed and dl.swp_px is not None):
+        why = dr.reason or "closed seam: no left SWP to match"
+    elif an_r.seam is None or not an_r.seam.closed:
+        why = "closed seam in the left image but not in the right"
+    elif calib is None:
+        why = "closed seam: the right match needs the calibration (epipolar line)"
+    if why:
+        dr.ok = False
+        dr.reason = why
+        return dr
+    t0 = time.perf_counter()
+    dr = _closed_match_right(an_r, dl, an_l, calib, settings)
+    dr.timings_ms["epipolar"] = (time.perf_counter() - t0) * 1e3
+    return dr
