@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import fit as _fit
+
 #: The across profile (px along the seam's outward direction) on which the tail's edge is measured;
 #: the step is looked for within +-(this - RAMP_HALF_PX) = 7 px of the line, the reach of the walk's
 #: own step test (offsets +-4 px, baselines +-2.5 px; at +-5 a random cell's crisp edge at -7 px
@@ -54,6 +56,19 @@ class AcrossProfile:
     sigma: float  # the noise sigma of one level (the pixel noise over sqrt(n), times the median's 1.25)
 
 
+def column_medians(vals: np.ndarray) -> np.ndarray:
+    """np.median(vals, axis=0), the same values from one np.partition (np.median's wrapper costs
+    ~7x the partition on the small arrays here)."""
+    n = vals.shape[0]
+    k = n // 2
+    if n == 0:  # (no samples: NaN, as np.median gives)
+        return np.full(vals.shape[1:], np.nan)
+    if n % 2:
+        return np.partition(vals, k, axis=0)[k]
+    part = np.partition(vals, (k - 1, k), axis=0)
+    return (part[k - 1] + part[k]) / 2
+
+
 def across_profile(grey_f: np.ndarray, points: np.ndarray, u_out: np.ndarray, sign: float) -> AcrossProfile:
     """The median grey level (times ``sign``) over ``points`` at each 1-px offset along ``u_out``
     from -PROFILE_HALF_WIDTH_PX to +PROFILE_HALF_WIDTH_PX (samples outside the image clipped), and
@@ -63,11 +78,11 @@ def across_profile(grey_f: np.ndarray, points: np.ndarray, u_out: np.ndarray, si
     offs = np.arange(-PROFILE_HALF_WIDTH_PX, PROFILE_HALF_WIDTH_PX + 1, 1.0)
     pts = np.clip(np.round(points[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int), 0, lim)
     vals = grey_f[pts[..., 1], pts[..., 0]].astype(np.float64) * sign
-    levels = np.median(vals, axis=0)
+    levels = column_medians(vals)
     # the pixel noise from neighbouring samples along the line (a robust spread of their
     # differences): not the texture's slower variation along it, nor a crossing's few jumps
     d = np.diff(vals, axis=0) if len(vals) > 1 else np.zeros((1, vals.shape[1]))
-    noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0)
+    noise = 1.4826 * _fit.fast_median(np.abs(d - _fit.fast_median(d))) / np.sqrt(2.0)
     return AcrossProfile(levels, 1.2533 * noise / np.sqrt(max(len(points), 1)))
 
 
