@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import fit as _fit
 from . import seam_resumes as _resumes
 
 #: The along-seam samples (px from the SWP, outward positive) and their spacing
@@ -104,7 +105,7 @@ def _side_ends(along, sides: list, inside, i0: int) -> tuple:
     """The SideEnds of the ``sides`` (per side, its grey per along-sample) that end past the
     SWP: those whose grey changes by at least SIDE_STEP_SHARE of the larger change."""
     far = along >= along[-1] - TABLE_STRETCH_PX
-    levels = [(float(np.median(g[inside])), float(np.median(g[far]))) for g in sides]
+    levels = [(_fit.fast_median(g[inside]), _fit.fast_median(g[far])) for g in sides]
     biggest = max(abs(lv - tb) for lv, tb in levels)
     if biggest < 1e-6:
         return ()
@@ -127,13 +128,14 @@ def measure_end_profile(grey: np.ndarray, swp, seam_px) -> EndProfile | None:
     mid = _resumes.PROFILE_HALF_PX
     near, far = _resumes.SIDE_NEAR_PX, _resumes.SIDE_FAR_PX
     centre = rows[:, mid - 1: mid + 2].mean(axis=1)
-    sides = [np.median(rows[:, mid - far: mid - near + 1], axis=1),
-             np.median(rows[:, mid + near: mid + far + 1], axis=1)]
+    sides = [_fit.axis_medians(rows[:, mid - far: mid - near + 1], 1),
+             _fit.axis_medians(rows[:, mid + near: mid + far + 1], 1)]
     inside = (along >= INSIDE_FROM_PX) & (along <= INSIDE_TO_PX)
     i0 = int(np.flatnonzero(inside)[-1])
-    plate = np.minimum(*sides) if np.median(centre[inside]) < np.median(sides[0][inside]) else np.maximum(*sides)
+    dark_seam = _fit.fast_median(centre[inside]) < _fit.fast_median(sides[0][inside])
+    plate = np.minimum(*sides) if dark_seam else np.maximum(*sides)
     depth_along = np.abs(plate - centre)
-    depth = float(np.median(depth_along[inside]))
+    depth = _fit.fast_median(depth_along[inside])
     edges = _side_ends(along, sides, inside, i0)
     if depth <= 0 or not edges:
         return None

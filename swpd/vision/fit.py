@@ -121,6 +121,20 @@ def fast_median(x: np.ndarray) -> float:
     return float(0.5 * (a[k - 1] + a[k]))
 
 
+def axis_medians(vals: np.ndarray, axis: int) -> np.ndarray:
+    """np.median(vals, axis=axis) of a 2-D array, the same values from one np.partition
+    (np.median's wrapper costs ~7x the partition on the small arrays here)."""
+    v = vals if axis == 0 else vals.T
+    n = v.shape[0]
+    k = n // 2
+    if n == 0:  # (no samples: NaN, as np.median gives)
+        return np.full(v.shape[1:], np.nan)
+    if n % 2:
+        return np.partition(v, k, axis=0)[k]
+    part = np.partition(v, (k - 1, k), axis=0)
+    return (part[k - 1] + part[k]) / 2
+
+
 def _halves_histogram(a: np.ndarray):
     """For a float64 array of multiples of 0.5 spanning < 4096 halves (the ridge map's grey
     levels, their deviations from a median) with no -0.0: (cumulative counts of 2 a - lo, lo);

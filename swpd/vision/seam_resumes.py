@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import fit as _fit
+
 #: How far past the SWP (px) the seam is looked for again: the widest object seen across a
 #: seam (a hose of 5 mm at 400 mm) with room for the seam to show.
 RESUME_LOOK_PX = 70.0
@@ -95,7 +97,7 @@ def _profile_at(row: np.ndarray, centre: int) -> SeamProfile | None:
     b = row[centre + SIDE_NEAR_PX: centre + SIDE_FAR_PX + 1]
     if len(a) == 0 or len(b) == 0 or a.min() < 0 or b.min() < 0 or row[centre] < 0:
         return None
-    return SeamProfile(float(row[centre - 1: centre + 2].mean()), float(np.median(a)), float(np.median(b)))
+    return SeamProfile(float(row[centre - 1: centre + 2].mean()), _fit.fast_median(a), _fit.fast_median(b))
 
 
 def _seam_like(rows: np.ndarray, inside: SeamProfile) -> np.ndarray:
@@ -142,7 +144,7 @@ def seam_resumes_past(grey: np.ndarray, swp, seam_px) -> SeamResumption | None:
     inside_rows = across_profiles(g, line, -np.arange(INSIDE_FROM_PX, INSIDE_TO_PX))
     if inside_rows.min() < 0:
         return None
-    inside = _profile_at(np.median(inside_rows, axis=0), PROFILE_HALF_PX)
+    inside = _profile_at(_fit.axis_medians(inside_rows, 0), PROFILE_HALF_PX)
     if inside is None or inside.depth <= 0:
         return None
     along = np.arange(2.0, RESUME_LOOK_PX)

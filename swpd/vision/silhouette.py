@@ -56,19 +56,6 @@ class AcrossProfile:
     sigma: float  # the noise sigma of one level (the pixel noise over sqrt(n), times the median's 1.25)
 
 
-def column_medians(vals: np.ndarray) -> np.ndarray:
-    """np.median(vals, axis=0), the same values from one np.partition (np.median's wrapper costs
-    ~7x the partition on the small arrays here)."""
-    n = vals.shape[0]
-    k = n // 2
-    if n == 0:  # (no samples: NaN, as np.median gives)
-        return np.full(vals.shape[1:], np.nan)
-    if n % 2:
-        return np.partition(vals, k, axis=0)[k]
-    part = np.partition(vals, (k - 1, k), axis=0)
-    return (part[k - 1] + part[k]) / 2
-
-
 def across_profile(grey_f: np.ndarray, points: np.ndarray, u_out: np.ndarray, sign: float) -> AcrossProfile:
     """The median grey level (times ``sign``) over ``points`` at each 1-px offset along ``u_out``
     from -PROFILE_HALF_WIDTH_PX to +PROFILE_HALF_WIDTH_PX (samples outside the image clipped), and
@@ -78,7 +65,7 @@ def across_profile(grey_f: np.ndarray, points: np.ndarray, u_out: np.ndarray, si
     offs = np.arange(-PROFILE_HALF_WIDTH_PX, PROFILE_HALF_WIDTH_PX + 1, 1.0)
     pts = np.clip(np.round(points[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int), 0, lim)
     vals = grey_f[pts[..., 1], pts[..., 0]].astype(np.float64) * sign
-    levels = column_medians(vals)
+    levels = _fit.axis_medians(vals, 0)
     # the pixel noise from neighbouring samples along the line (a robust spread of their
     # differences): not the texture's slower variation along it, nor a crossing's few jumps
     d = np.diff(vals, axis=0) if len(vals) > 1 else np.zeros((1, vals.shape[1]))

@@ -106,3 +106,12 @@ def test_line_and_intersection_helpers_never_raise(a, b, lo, span):
     la, lb = fit.fit_line(a), fit.fit_line(b)
     if la is not None and lb is not None and np.all(np.isfinite(la[1])) and np.all(np.isfinite(lb[1])):
         fit.line_intersection(la[0], la[1], lb[0], lb[1])
+
+
+def test_the_medians_are_numpys():
+    rng = np.random.default_rng(11)
+    for n in list(range(1, 12)) + [40, 41]:
+        vals = rng.integers(0, 255, (n, 29)).astype(np.float64) * -0.5
+        assert np.array_equal(fit.axis_medians(vals, 0), np.median(vals, axis=0))
+        assert np.array_equal(fit.axis_medians(vals.T, 1), np.median(vals.T, axis=1))
+        assert fit.fast_median(vals[:, 0]) == np.median(vals[:, 0])

@@ -75,9 +75,3 @@ def test_crisp_step_tells_a_silhouette_from_a_ramp(scale_px, crisp):
     else:
         assert edge.crisp < 0.12 * 40.0
 
-
-def test_column_medians_are_numpys():
-    rng = np.random.default_rng(11)
-    for n in list(range(1, 12)) + [40, 41]:
-        vals = rng.integers(0, 255, (n, 29)).astype(np.float64) * -1.0
-        assert np.array_equal(silhouette.column_medians(vals), np.median(vals, axis=0))
