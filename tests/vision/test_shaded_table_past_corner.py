@@ -74,3 +74,4 @@ def test_crisp_step_tells_a_silhouette_from_a_ramp(scale_px, crisp):
         assert edge.crisp > 0.4 * 40.0 and abs(edge.offset_px) <= 1
     else:
         assert edge.crisp < 0.12 * 40.0
+
