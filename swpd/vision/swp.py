@@ -149,6 +149,7 @@ from . import seam_retry as _seam_retry
 from . import fit as _fit
 from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
+from . import relative_seam as _relative_seam
 from . import seam_end as _seam_end
 from . import seam_resumes as _seam_resumes
 from . import end_profile as _end_profile
@@ -391,7 +392,7 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
         # misses that the later tests accept: it is a tee's)
         if seam is None:
-            _fail(det, why, t0)
+            return _relative_seam_instead(an, settings, reference_px, t0, why)
         return an
     # Second chance. Taken only when it gives a result: otherwise the first pass's reason stands.
     t = time.perf_counter()
@@ -409,6 +410,20 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
     if seam is None:
         an.seam = None
         _fail(det, why, t0)
+    return an
+
+
+def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px, t0: float, why: str) -> Analysis:
+    """The line of the second-chance seam search (:mod:`.relative_seam`: depth relative to the
+    level beside it), analysed, where the main search finds none; else the main search's ``why``."""
+    t = time.perf_counter()
+    found = _relative_seam.find_relative_seam(an.grey, settings)
+    an.detection.timings_ms["seam_relative"] = (time.perf_counter() - t) * 1e3
+    if found.seam is None:
+        _fail(an.detection, why, t0)
+        return an
+    an = _analyse_seam(an, found.seam, settings, reference_px, t0)
+    _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
     return an
 
 

@@ -1,0 +1,185 @@
+"""The second-chance seam search: a dark line's depth as a share of the level beside it.
+
+The main search (:func:`.seam._find_seam`) thresholds the ridge map in grey levels against the
+whole view: the larger of its noise (median and MAD over the image) and 0.3 x its deepest
+line. A seam's depth is at most its plates' level: between dark plates on a bright table
+(random cells, dev seeds 1000-1299: plates of grey 25-100 beside a table of 120-230) the seam
+is 10-45 grey deep, while the table's slots and holes, the plates' outline against the table
+and the bright table's texture set that threshold to 20-75 and its MAD-based depth rule to
+25-110 grey. The seam is below both in 90 of the 127 qualified images refused "no seam" there
+(the rest: a seam broken into short pieces, or one found and beaten by another line).
+
+A surface's grey is its reflectance times the light: a dark line's depth as a share of the
+closing (the level the line is cut into) does not depend on the plate's level. Run only when
+the main search finds no line, this search thresholds that relative ridge map against its own
+noise, scores the components as the main search does (long, thin, clearly deeper than the
+texture, not running out of the image at both ends, not one of a periodic row), and keeps a
+candidate only when the view tells the workpiece from the table (:mod:`.plate_region`: the
+table's level holds most of the image border) and both its sides lie off the table's level,
+on the workpiece, along most of its length. The brightness weighing of the main search
+(bright plate on both sides) is not used: it is what makes dark plates lose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..config import VisionSettings
+from . import fit as _fit
+from . import plate_region as _plate_region
+from . import seam as _seam
+from . import seam_on_table as _seam_on_table
+
+#: The relative ridge map is stored in uint8 at this many levels per unit depth share
+RELATIVE_SCALE = 255.0
+#: The closing is taken no darker than this (grey) when a depth is divided by it: in a nearly
+#: black area the sensor's noise alone would make deep "lines"
+MIN_LEVEL = 16.0
+#: Both sides of a kept candidate lie off the table's level (on the workpiece) at this share of
+#: its points and more (a seam's sides are plate everywhere but at its ends)
+ON_WORKPIECE_SHARE = 0.8
+#: How many of the best-scored candidates are weighed
+POOL = 5
+
+
+@dataclass
+class RelativeRidge:
+    """The relative ridge map (:class:`.seam._RidgeMap`, depth shares x RELATIVE_SCALE) and the
+    grey-level map it was made from (the seam's weights and depth are grey levels, as the
+    main search's)."""
+
+    relative: _seam._RidgeMap
+    grey_ridge: np.ndarray
+
+
+def relative_ridge_map(grey: np.ndarray, settings: VisionSettings) -> RelativeRidge:
+    """The first pass's ridge map (half resolution) as a share of its closing, thresholded
+    against its own noise (no share of its deepest line: that is a slot's or a hole's)."""
+    rm = _seam._ridge_map(grey, settings, 2)
+    closing = cv2.add(rm.half, rm.ridge).astype(np.float32)
+    share = rm.ridge.astype(np.float32) / np.maximum(closing, MIN_LEVEL)
+    rel = np.clip(share * RELATIVE_SCALE + 0.5, 0, 255).astype(np.uint8)
+    sub = rel[::4, ::4].astype(np.float32)
+    med = float(_fit.fast_median(sub))
+    mad = float(_fit.fast_median(np.abs(sub - med))) * 1.4826 + 0.5
+    thr = max(med + 5.0, med + 3.0 * mad)
+    return RelativeRidge(_seam._RidgeMap(rm.half, rel, med, mad, thr, float(rel.max())), rm.ridge)
+
+
+@dataclass
+class RelativeSeam:
+    """The second-chance search's seam (None: none found, ``reason`` says so), and the levels on
+    the closing beside it and of the table."""
+
+    seam: _seam._Seam | None
+    reason: str
+    side_level: float = 0.0
+    table_level: float = 0.0
+
+    @property
+    def plates_darker(self) -> bool:
+        """The plates beside the seam are darker than the table (dark plates on a bright table)."""
+        return self.seam is not None and self.side_level < self.table_level
+
+
+@dataclass
+class _Candidate:
+    label: int
+    side_level: float  # the median level of the closing beside the line (both sides)
+    table_level: float
+
+
+def find_relative_seam(grey: np.ndarray, settings: VisionSettings) -> RelativeSeam:
+    """The seam as the best long, thin line deep relative to its closing with the workpiece on
+    both sides (module docstring)."""
+    none = RelativeSeam(None, "no seam: no long thin dark line in the image (nor one deep against the level beside it)")
+    rr = relative_ridge_map(grey, settings)
+    rm = rr.relative
+    if rm.rmax < 8.0:
+        return none
+    pix = _seam._coherent_pixels(rm.ridge, rm.thr)
+    comps = _seam._components(rm.ridge, pix, 2) if pix is not None else None
+    if comps is None:
+        return none
+    score = _seam._component_scores(comps, rm, grey, settings, 2, _seam.FIRST_PASS_DEPTH_MAD, 0)
+    top = np.argsort(-score)[:POOL]
+    top = top[score[top] > 0]
+    if not len(top):
+        return none
+    best = _best_on_workpiece(comps, top, _seam_on_table.coarse_closing(rm.half, rr.grey_ridge, 2))
+    if best is None:
+        return none
+    pts, _ = _seam._seam_pixels(comps, pix, best.label, rm.half, 2)
+    # (grey-level weights and depth: the end stages compare the seam's depth with grey steps)
+    hy = np.clip(np.round(pts[:, 1] / 2).astype(np.intp), 0, rm.half.shape[0] - 1)
+    hx = np.clip(np.round(pts[:, 0] / 2).astype(np.intp), 0, rm.half.shape[1] - 1)
+    wts = rr.grey_ridge[hy, hx].astype(np.float64)
+    depth = float(_fit.fast_quantile(wts, 90))
+    if _seam._encloses_hole(comps, best.label):
+        seam, why = _seam._closed_seam(pts, wts, depth, 2, float(settings.max_seam_width_px)), ""
+    else:
+        seam, why = _seam._open_seam(pts, wts, depth, rm.ridge, pix, settings, 2)
+    return RelativeSeam(seam, why, best.side_level, best.table_level)
+
+
+def _best_on_workpiece(comps, top: np.ndarray, closing: np.ndarray) -> _Candidate | None:
+    """The best of the candidates ``top`` (best first) whose two sides lie off the table's level
+    on ``closing`` (:func:`.seam_on_table.coarse_closing`); None when the view does not tell
+    the table's level (it holds less than TABLE_BORDER_HOLD of the border) or none does."""
+    table = _plate_region.table_level(closing)
+    if table.border_at_table() < _seam_on_table.TABLE_BORDER_HOLD:
+        return None
+    for lb in (int(v) for v in top):
+        share, level = _sides_on_workpiece(comps, lb, table)
+        if share >= ON_WORKPIECE_SHARE:
+            return _Candidate(lb, level, table.level)
+    return None
+
+
+def _sides_on_workpiece(comps, lb: int, table: _plate_region.TableLevel) -> tuple[float, float]:
+    """The share of component ``lb``'s pixels whose two sides, across its main axis, both lie off
+    the table's level (the side offsets of :mod:`.seam_on_table`), and the sides' median level."""
+    m = comps.lab == lb
+    k = _seam_on_table.CLOSING_SCALE
+    px, py = comps.xs[m] / k, comps.ys[m] / k
+    theta = 0.5 * np.arctan2(2 * comps.cxy[lb], comps.cxx[lb] - comps.cyy[lb])
+    nx, ny = -np.sin(theta), np.cos(theta)
+    off = max(_seam_on_table.SIDE_OFFSET_PX, _seam_on_table.SIDE_OFFSET_PX / 2 + float(comps.width[lb])) / k
+    hh, ww = table.smooth.shape
+    both = np.ones(len(px), bool)
+    levels = []
+    for sgn in (-1, 1):
+        qx = np.clip(np.round(px + sgn * off * nx), 0, ww - 1).astype(np.intp)
+        qy = np.clip(np.round(py + sgn * off * ny), 0, hh - 1).astype(np.intp)
+        side = table.smooth[qy, qx]
+        both &= ~table.at_table(side)
+        levels.append(side)
+    if not len(both):
+        return 0.0, 0.0
+    return float(both.mean()), float(_fit.fast_median(np.concatenate(levels).astype(np.float32)))
+
+
+#: The factor of an answer on a seam this search found between plates darker than the table.
+#: Such a plate's end face, seen beside its top, is about as dark as the top: the end stages put
+#: the SWP on the face's outer edge against the table, 2.5-5.5 px beyond the plate's top edge, as
+#: confidently as they put it right (random dev seeds 1000-1299: 7 of 13 answers 2.5-5.5 px off
+#: at confidence 0.55-0.94, the 6 others within 1.1 px at 0.60-0.99; the same on the plate-region
+#: search tried before). Below any sensible vision.min_confidence: refused, and named.
+DARK_PLATE_END = 0.3
+
+
+def weigh_dark_plate_end(det, found: RelativeSeam, min_confidence: float) -> None:
+    """An answer (``det``, an :class:`~swpd.vision.swp.ImageDetection`) on ``found``'s seam
+    between plates darker than the table gets the ``dark_plate_end`` factor (DARK_PLATE_END)."""
+    if not det.ok or not found.plates_darker:
+        return
+    det.factors["dark_plate_end"] = DARK_PLATE_END
+    det.confidence = float(np.clip(det.confidence * DARK_PLATE_END, 0, 1))
+    det.ok = det.confidence >= min_confidence
+    if not det.ok:
+        det.reason = (f"low confidence ({det.confidence:.2f}): dark_plate_end; the seam was found only against its "
+                      f"plates' own level, between plates darker than the table: their end face cannot be told "
+                      f"from their top edge")
