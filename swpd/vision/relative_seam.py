@@ -41,32 +41,39 @@ MIN_LEVEL = 16.0
 #: Both sides of a kept candidate lie off the table's level (on the workpiece) at this share of
 #: its points and more (a seam's sides are plate everywhere but at its ends)
 ON_WORKPIECE_SHARE = 0.8
+#: A candidate's mean relative depth exceeds the map's median by this many MADs (the main
+#: search: 6; its ranked retries 4, seam_retry.RETRY_DEPTH_MAD)
+DEPTH_MAD = 4.0
 #: How many of the best-scored candidates are weighed
 POOL = 5
 
 
 @dataclass
 class RelativeRidge:
-    """The relative ridge map (:class:`.seam._RidgeMap`, depth shares x RELATIVE_SCALE) and the
-    grey-level map it was made from (the seam's weights and depth are grey levels, as the
-    main search's)."""
+    """The relative ridge map (:class:`.seam._RidgeMap`, depth shares x RELATIVE_SCALE), the
+    grey-level map it was made from (the seam's weights
+    and depth are grey levels, as the main search's) and the table's level on the closing."""
 
     relative: _seam._RidgeMap
     grey_ridge: np.ndarray
+    table: _plate_region.TableLevel
 
 
 def relative_ridge_map(grey: np.ndarray, settings: VisionSettings) -> RelativeRidge:
     """The first pass's ridge map (half resolution) as a share of its closing, thresholded
-    against its own noise (no share of its deepest line: that is a slot's or a hole's)."""
+    against its own noise (no share of its deepest line: that is a slot's or a hole's). (Its
+    noise measured over the workpiece alone - off the table's level - was tried: 2 more seams
+    found on the dev seeds, 5 more other lines, 4 of them beside bright plates.)"""
     rm = _seam._ridge_map(grey, settings, 2)
-    closing = cv2.add(rm.half, rm.ridge).astype(np.float32)
-    share = rm.ridge.astype(np.float32) / np.maximum(closing, MIN_LEVEL)
+    closing = cv2.add(rm.half, rm.ridge)
+    share = rm.ridge.astype(np.float32) / np.maximum(closing.astype(np.float32), MIN_LEVEL)
     rel = np.clip(share * RELATIVE_SCALE + 0.5, 0, 255).astype(np.uint8)
+    table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
     sub = rel[::4, ::4].astype(np.float32)
     med = float(_fit.fast_median(sub))
     mad = float(_fit.fast_median(np.abs(sub - med))) * 1.4826 + 0.5
     thr = max(med + 5.0, med + 3.0 * mad)
-    return RelativeRidge(_seam._RidgeMap(rm.half, rel, med, mad, thr, float(rel.max())), rm.ridge)
+    return RelativeRidge(_seam._RidgeMap(rm.half, rel, med, mad, thr, float(rel.max())), rm.ridge, table)
 
 
 @dataclass
@@ -104,12 +111,12 @@ def find_relative_seam(grey: np.ndarray, settings: VisionSettings) -> RelativeSe
     comps = _seam._components(rm.ridge, pix, 2) if pix is not None else None
     if comps is None:
         return none
-    score = _seam._component_scores(comps, rm, grey, settings, 2, _seam.FIRST_PASS_DEPTH_MAD, 0)
+    score = _seam._component_scores(comps, rm, grey, settings, 2, DEPTH_MAD, 0)
     top = np.argsort(-score)[:POOL]
     top = top[score[top] > 0]
     if not len(top):
         return none
-    best = _best_on_workpiece(comps, top, _seam_on_table.coarse_closing(rm.half, rr.grey_ridge, 2))
+    best = _best_on_workpiece(comps, top, rr.table)
     if best is None:
         return none
     pts, _ = _seam._seam_pixels(comps, pix, best.label, rm.half, 2)
@@ -125,11 +132,10 @@ def find_relative_seam(grey: np.ndarray, settings: VisionSettings) -> RelativeSe
     return RelativeSeam(seam, why, best.side_level, best.table_level)
 
 
-def _best_on_workpiece(comps, top: np.ndarray, closing: np.ndarray) -> _Candidate | None:
-    """The best of the candidates ``top`` (best first) whose two sides lie off the table's level
-    on ``closing`` (:func:`.seam_on_table.coarse_closing`); None when the view does not tell
-    the table's level (it holds less than TABLE_BORDER_HOLD of the border) or none does."""
-    table = _plate_region.table_level(closing)
+def _best_on_workpiece(comps, top: np.ndarray, table: _plate_region.TableLevel) -> _Candidate | None:
+    """The best of the candidates ``top`` (best first) whose two sides lie off the ``table``'s
+    level; None when the view does not tell the table's level (it holds less than
+    TABLE_BORDER_HOLD of the border) or none does."""
     if table.border_at_table() < _seam_on_table.TABLE_BORDER_HOLD:
         return None
     for lb in (int(v) for v in top):
