@@ -38,6 +38,9 @@ RELATIVE_SCALE = 255.0
 #: The closing is taken no darker than this (grey) when a depth is divided by it: in a nearly
 #: black area the sensor's noise alone would make deep "lines"
 MIN_LEVEL = 16.0
+#: ... and a pixel of a line is this many grey levels deeper than the grey ridge map's median
+#: (the main search's least step above it)
+MIN_GREY_DEPTH = 5.0
 #: Both sides of a kept candidate lie off the table's level (on the workpiece) at this share of
 #: its points and more (a seam's sides are plate everywhere but at its ends)
 ON_WORKPIECE_SHARE = 0.8
@@ -68,6 +71,9 @@ def relative_ridge_map(grey: np.ndarray, settings: VisionSettings) -> RelativeRi
     closing = cv2.add(rm.half, rm.ridge)
     share = rm.ridge.astype(np.float32) / np.maximum(closing.astype(np.float32), MIN_LEVEL)
     rel = np.clip(share * RELATIVE_SCALE + 0.5, 0, 255).astype(np.uint8)
+    # (and at least MIN_GREY_DEPTH deep in grey: the sensor's noise is no share of the level, on a
+    # dark plate it is deep relative to it, and the seam's component took in its blurred flanks)
+    rel[rm.ridge < rm.med + MIN_GREY_DEPTH] = 0
     table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
     sub = rel[::4, ::4].astype(np.float32)
     med = float(_fit.fast_median(sub))
