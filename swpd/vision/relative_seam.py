@@ -2,22 +2,29 @@
 
 The main search (:func:`.seam._find_seam`) thresholds the ridge map in grey levels against the
 whole view: the larger of its noise (median and MAD over the image) and 0.3 x its deepest
-line. A seam's depth is at most its plates' level: between dark plates on a bright table
-(random cells, dev seeds 1000-1299: plates of grey 25-100 beside a table of 120-230) the seam
-is 10-45 grey deep, while the table's slots and holes, the plates' outline against the table
-and the bright table's texture set that threshold to 20-75 and its MAD-based depth rule to
-25-110 grey. The seam is below both in 90 of the 127 qualified images refused "no seam" there
-(the rest: a seam broken into short pieces, or one found and beaten by another line).
+line, then wants a component's mean depth 6 MADs above the median. A seam's depth is at most
+its plates' level: between dark plates on a bright table (random cells, dev seeds 1000-1299:
+plates of grey 25-100 beside a table of 120-230) the seam is 10-45 grey deep, while the
+table's slots and holes, the plates' outline against the table and the bright table's texture
+set that threshold to 20-75 grey and the depth rule to 25-110. Of the 127 qualified images
+refused "no seam" there (89 of them dark plates on a bright table), the seam's ridge is below
+the threshold in 80 (57 of them set by 0.3 x the deepest line), its component fails the depth
+rule in 39, a shape rule alone in 6, and 2 lose to other lines.
 
 A surface's grey is its reflectance times the light: a dark line's depth as a share of the
 closing (the level the line is cut into) does not depend on the plate's level. Run only when
 the main search finds no line, this search thresholds that relative ridge map against its own
-noise, scores the components as the main search does (long, thin, clearly deeper than the
-texture, not running out of the image at both ends, not one of a periodic row), and keeps a
-candidate only when the view tells the workpiece from the table (:mod:`.plate_region`: the
-table's level holds most of the image border) and both its sides lie off the table's level,
-on the workpiece, along most of its length. The brightness weighing of the main search
-(bright plate on both sides) is not used: it is what makes dark plates lose.
+noise (its pixels at least MIN_GREY_DEPTH deep in grey too), scores the components as the main
+search does (long, thin, clearly deeper than the texture - DEPTH_MAD -, not running out of the
+image at both ends, not one of a periodic row), and keeps a candidate only when the view tells
+the workpiece from the table (:mod:`.plate_region`: the table's level holds most of the image
+border) and both its sides lie off the table's level, on the workpiece, along most of its
+length. The brightness weighing of the main search (bright plate on both sides) is not used:
+it is what makes dark plates lose. On the dev seeds this finds the seam in 49 of the 127
+images, another line in 10 (a tee's web face, a lap's edge: all between dark plates).
+
+Answers on such seams between plates darker than the table are refused (DARK_PLATE_END): the
+end stages take such a plate's end face for its top edge.
 """
 
 from __future__ import annotations
@@ -71,14 +78,18 @@ def relative_ridge_map(grey: np.ndarray, settings: VisionSettings) -> RelativeRi
     closing = cv2.add(rm.half, rm.ridge)
     share = rm.ridge.astype(np.float32) / np.maximum(closing.astype(np.float32), MIN_LEVEL)
     rel = np.clip(share * RELATIVE_SCALE + 0.5, 0, 255).astype(np.uint8)
-    # (and at least MIN_GREY_DEPTH deep in grey: the sensor's noise is no share of the level, on a
-    # dark plate it is deep relative to it, and the seam's component took in its blurred flanks)
-    rel[rm.ridge < rm.med + MIN_GREY_DEPTH] = 0
-    table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
+    # (its noise over the whole map, before the cut below: after it most pixels are 0)
     sub = rel[::4, ::4].astype(np.float32)
     med = float(_fit.fast_median(sub))
     mad = float(_fit.fast_median(np.abs(sub - med))) * 1.4826 + 0.5
     thr = max(med + 5.0, med + 3.0 * mad)
+    # a line's pixels are MIN_GREY_DEPTH deep in grey too: the sensor's noise is no share of the
+    # level, deep relative to a dark plate's, and the seam's component took in its blurred flanks
+    rel[rm.ridge < rm.med + MIN_GREY_DEPTH] = 0
+    # (the map is not cut to the workpiece's pixels, off the table's level: a slot's pieces beside
+    # the plates then no longer run out of the view, and 11 more other lines were found on the dev
+    # seeds, 3 beside bright plates)
+    table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
     return RelativeRidge(_seam._RidgeMap(rm.half, rel, med, mad, thr, float(rel.max())), rm.ridge, table)
 
 
@@ -111,7 +122,9 @@ def find_relative_seam(grey: np.ndarray, settings: VisionSettings) -> RelativeSe
     none = RelativeSeam(None, "no seam: no long thin dark line in the image (nor one deep against the level beside it)")
     rr = relative_ridge_map(grey, settings)
     rm = rr.relative
-    if rm.rmax < 8.0:
+    # (the view must tell the table's level - it holds most of the image border - for the
+    # candidates' sides to be told from it)
+    if rm.rmax < 8.0 or rr.table.border_at_table() < _seam_on_table.TABLE_BORDER_HOLD:
         return none
     pix = _seam._coherent_pixels(rm.ridge, rm.thr)
     comps = _seam._components(rm.ridge, pix, 2) if pix is not None else None
@@ -140,10 +153,7 @@ def find_relative_seam(grey: np.ndarray, settings: VisionSettings) -> RelativeSe
 
 def _best_on_workpiece(comps, top: np.ndarray, table: _plate_region.TableLevel) -> _Candidate | None:
     """The best of the candidates ``top`` (best first) whose two sides lie off the ``table``'s
-    level; None when the view does not tell the table's level (it holds less than
-    TABLE_BORDER_HOLD of the border) or none does."""
-    if table.border_at_table() < _seam_on_table.TABLE_BORDER_HOLD:
-        return None
+    level; None when none does."""
     for lb in (int(v) for v in top):
         share, level = _sides_on_workpiece(comps, lb, table)
         if share >= ON_WORKPIECE_SHARE:
