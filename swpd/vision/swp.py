@@ -157,6 +157,7 @@ from . import tack_end as _tack_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
     FIRST_PASS_DEPTH_MAD,
+    LineMaps,
     SECOND_PASS_DEPTH_MAD,
     SECOND_PASS_SE_PX,
     _extend_end,
@@ -293,6 +294,8 @@ class Analysis:
     ewp_jog_px: float | None = None
     # a lap / tee SWP's fit and agree factors by the strict rules (:mod:`.joint_evidence`)
     strict_factors: dict = field(default_factory=dict)
+    # the image's dark-line maps, shared by every seam search in it (:class:`.seam.LineMaps`)
+    line_maps: LineMaps | None = None
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -307,53 +310,67 @@ def _fail(det: ImageDetection, reason: str, t0: float) -> ImageDetection:
     return det
 
 
-def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None) -> Analysis:
-    """:func:`detect_swp` plus the intermediate results (seam fit, grey image)."""
+def analyse(image: np.ndarray, settings: VisionSettings, reference_px=None,
+            line_maps: LineMaps | None = None) -> Analysis:
+    """:func:`detect_swp` plus the intermediate results (seam fit, grey image). ``line_maps``:
+    those of an earlier analysis of the same image (:class:`.seam.LineMaps`), reused."""
     t0 = time.perf_counter()
     grey = _edges.to_grey(image)  # ValueError for non-images
-    det = ImageDetection()
-    an = Analysis(det, grey)
-    h, w = grey.shape
+    if line_maps is None or line_maps.grey is not grey:
+        line_maps = LineMaps(grey)
+    an = Analysis(ImageDetection(), grey, line_maps=line_maps)
+    unusable = _unusable_image(grey)
+    if unusable:
+        _fail(an.detection, unusable, t0)
+        return an
+    an = _analyse_joint(an, settings, reference_px, t0)
+    if getattr(settings, "joint", "auto") != "auto" or an.detection.ok or an.detection.closed:
+        return an
+    return _analyse_as_inferred_joint(an, settings, reference_px, t0)
+
+
+def _unusable_image(grey: np.ndarray) -> str:
+    """Why the image holds nothing to analyse (saturated, blank), else ""."""
     probe = grey[::4, ::4]
     if np.count_nonzero(probe >= 254) / probe.size > 0.6:  # = np.mean (an exact count)
-        _fail(det, "saturated image", t0)
-        return an
+        return "saturated image"
     # OpenCV's standard deviation (~5x faster) decides unless it is within 1e-6 of the limit,
     # numpy's then (the two differ by rounding only, ~1e-12 relative)
     std = float(cv2.meanStdDev(probe)[1][0, 0])
     if abs(std - 2.0) < 1e-6:
         std = float(probe.std())
-    if std < 2.0:
-        _fail(det, "blank image (no contrast)", t0)
-        return an
-    joint = getattr(settings, "joint", "auto")
-    an = _analyse_joint(an, settings, reference_px, t0)
-    if joint != "auto" or an.detection.ok or an.detection.closed:
-        return an
-    # auto: the images tell the joint. A stepped band (the band factor refused it: the plates'
-    # top edges step at an end, or one band edge is soft) is looked at as a lap; no seam or no
-    # boundary found (a tee's web face taken for the seam, its crevice too faint) as a tee. The
-    # lap and tee analyses check their own signature (a step at either end; a wide web face),
-    # so a butt or V joint refused for other reasons is not turned into one.
-    # A lap only when the band alone refused it: an occluded or misfitted butt view (other factors
-    # low too) looked at as a lap could pass (bench_stereo: an occluded S-curve view, 7 px off at
-    # confidence 0.70); the lap views' other factors are >= 0.79 on the bench.
-    d = an.detection
+    return "blank image (no contrast)" if std < 2.0 else ""
+
+
+def _joints_to_infer(d: ImageDetection, min_confidence: float) -> tuple[str, ...]:
+    """The joints auto mode looks at a refused view as. A stepped band (the band factor refused
+    it: the plates' top edges step at an end, or one band edge is soft) is looked at as a lap; no
+    seam or no boundary found (a tee's web face taken for the seam, its crevice too faint) as a
+    tee. The lap and tee analyses check their own signature (a step at either end; a wide web
+    face), so a butt or V joint refused for other reasons is not turned into one.
+    A lap only when the band alone refused it: an occluded or misfitted butt view (other factors
+    low too) looked at as a lap could pass (bench_stereo: an occluded S-curve view, 7 px off at
+    confidence 0.70); the lap views' other factors are >= 0.79 on the bench."""
     others = math.prod(v for k, v in d.factors.items() if k != "band")
     if d.factors.get("band", 1.0) < 0.5:
-        alts = ("lap", "tee") if others >= settings.min_confidence else ("tee",)
-    else:
-        alts = ("tee",) if d.swp_px is None else ()
-    for alt in alts:
-        an_alt = _analyse_joint(Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), grey),
-                                replace(settings, joint=alt), reference_px, t0)
+        return ("lap", "tee") if others >= min_confidence else ("tee",)
+    return ("tee",) if d.swp_px is None else ()
+
+
+def _analyse_as_inferred_joint(an: Analysis, settings: VisionSettings, reference_px, t0: float) -> Analysis:
+    """Auto mode, the view refused as the joint it was taken for: the images tell the joint
+    (:func:`_joints_to_infer`); the first inferred joint found confidently, else ``an``."""
+    d = an.detection
+    for alt in _joints_to_infer(d, settings.min_confidence):
+        fresh = Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), an.grey, line_maps=an.line_maps)
+        an_alt = _analyse_joint(fresh, replace(settings, joint=alt), reference_px, t0)
         if an_alt.detection.ok and _joint_evidence.inferred_confident(
                 an_alt.detection.confidence, an_alt.detection.factors, an_alt.strict_factors, settings.min_confidence):
             lap = _joint_evidence.lap_step_evidence(an_alt.swp_jog_px, an_alt.ewp_jog_px, STEP_JOG_PX)
             if alt != "lap" or lap.shown:
                 break
             # (refused, and no tee tried: the step was there, it is the joint that is unclear)
-            an.detection.reason = f"not analysed as a lap joint: {lap.reason}; {an.detection.reason}"
+            d.reason = f"not analysed as a lap joint: {lap.reason}; {d.reason}"
             return an
     else:
         return an
@@ -375,7 +392,8 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
     if getattr(settings, "joint", "auto") == "tee":
         first, second = second, first
     t = time.perf_counter()
-    seam, why = first(grey, settings)
+    maps = an.line_maps
+    seam, why = first(grey, settings, maps)
     tm["seam"] = (time.perf_counter() - t) * 1e3
     if seam is not None:
         an = _analyse_seam(an, seam, settings, reference_px, t0)
@@ -383,9 +401,9 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
             return an
         if _seam_retry.worth_retrying(an.detection, NO_BOUNDARY) and getattr(settings, "joint", "auto") != "tee":
             alt = _seam_retry.next_confident_seam(
-                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank),
-                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), s, settings,
-                                        reference_px, t0))
+                grey, settings, lambda rank: _find_seam_at(grey, settings, 2, _seam_retry.RETRY_DEPTH_MAD, rank, maps),
+                lambda s: _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), s,
+                                        settings, reference_px, t0))
             if alt is not None:
                 return alt
     if getattr(settings, "joint", "auto") != "tee":
@@ -396,10 +414,11 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         return an
     # Second chance. Taken only when it gives a result: otherwise the first pass's reason stands.
     t = time.perf_counter()
-    seam2, why2 = second(grey, settings)
+    seam2, why2 = second(grey, settings, maps)
     tm["seam_thin"] = (time.perf_counter() - t) * 1e3
     if seam2 is not None:
-        an2 = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey), seam2, settings, reference_px, t0)
+        an2 = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), seam2, settings,
+                            reference_px, t0)
         # Where the first pass located a SWP (doubtful), the second pass's must be that one: a
         # line ending elsewhere is another line (a web's top edge was analysed as a tee's seam
         # 100 px off the doubtful SWP, at confidence 0.68)
@@ -754,7 +773,7 @@ def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,
     for this, other_an, img in ((dl, an_r, right), (dr, an_l, left)):
         other = other_an.detection
         if this.ok and this.joint and other.ok and other.joint != this.joint:
-            redo = analyse(img, replace(settings, joint=this.joint))
+            redo = analyse(img, replace(settings, joint=this.joint), line_maps=other_an.line_maps)
             redo.detection.joint = this.joint
             other_an.detection = redo.detection
             if not redo.detection.ok:
