@@ -69,12 +69,12 @@ class RelativeRidge:
     table: _plate_region.TableLevel
 
 
-def relative_ridge_map(grey: np.ndarray, settings: VisionSettings) -> RelativeRidge:
+def relative_ridge_map(grey: np.ndarray, settings: VisionSettings, maps: "_seam.LineMaps | None" = None) -> RelativeRidge:
     """The first pass's ridge map (half resolution) as a share of its closing, thresholded
     against its own noise (no share of its deepest line: that is a slot's or a hole's). (Its
     noise measured over the workpiece alone - off the table's level - was tried: 2 more seams
     found on the dev seeds, 5 more other lines, 4 of them beside bright plates.)"""
-    rm = _seam._ridge_map(grey, settings, 2)
+    rm = maps.at(grey, settings, 2).rm if maps is not None else _seam._ridge_map(grey, settings, 2)
     closing = cv2.add(rm.half, rm.ridge)
     share = rm.ridge.astype(np.float32) / np.maximum(closing.astype(np.float32), MIN_LEVEL)
     rel = np.clip(share * RELATIVE_SCALE + 0.5, 0, 255).astype(np.uint8)
@@ -116,11 +116,12 @@ class _Candidate:
     table_level: float
 
 
-def find_relative_seam(grey: np.ndarray, settings: VisionSettings) -> RelativeSeam:
+def find_relative_seam(grey: np.ndarray, settings: VisionSettings, maps: "_seam.LineMaps | None" = None) -> RelativeSeam:
     """The seam as the best long, thin line deep relative to its closing with the workpiece on
-    both sides (module docstring)."""
+    both sides (module docstring); ``maps``: the image's line maps (the main search's ridge map
+    is this one's start)."""
     none = RelativeSeam(None, "no seam: no long thin dark line in the image (nor one deep against the level beside it)")
-    rr = relative_ridge_map(grey, settings)
+    rr = relative_ridge_map(grey, settings, maps)
     rm = rr.relative
     # (the view must tell the table's level - it holds most of the image border - for the
     # candidates' sides to be told from it)

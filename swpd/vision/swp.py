@@ -436,7 +436,7 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
     """The line of the second-chance seam search (:mod:`.relative_seam`: depth relative to the
     level beside it), analysed, where the main search finds none; else the main search's ``why``."""
     t = time.perf_counter()
-    found = _relative_seam.find_relative_seam(an.grey, settings)
+    found = _relative_seam.find_relative_seam(an.grey, settings, an.line_maps)
     an.detection.timings_ms["seam_relative"] = (time.perf_counter() - t) * 1e3
     if found.seam is None:
         _fail(an.detection, why, t0)
