@@ -69,7 +69,8 @@ class RelativeRidge:
     table: _plate_region.TableLevel
 
 
-def relative_ridge_map(grey: np.ndarray, settings: VisionSettings, maps: "_seam.LineMaps | None" = None) -> RelativeRidge:
+def relative_ridge_map(grey: np.ndarray, settings: VisionSettings,
+                       maps: "_seam.LineMaps | None" = None) -> RelativeRidge:
     """The first pass's ridge map (half resolution) as a share of its closing, thresholded
     against its own noise (no share of its deepest line: that is a slot's or a hole's). (Its
     noise measured over the workpiece alone - off the table's level - was tried: 2 more seams
@@ -116,7 +117,8 @@ class _Candidate:
     table_level: float
 
 
-def find_relative_seam(grey: np.ndarray, settings: VisionSettings, maps: "_seam.LineMaps | None" = None) -> RelativeSeam:
+def find_relative_seam(grey: np.ndarray, settings: VisionSettings,
+                       maps: "_seam.LineMaps | None" = None) -> RelativeSeam:
     """The seam as the best long, thin line deep relative to its closing with the workpiece on
     both sides (module docstring); ``maps``: the image's line maps (the main search's ridge map
     is this one's start)."""
