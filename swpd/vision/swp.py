@@ -102,7 +102,10 @@ the band's fit leaves the tack out), then the soft edge maps, then a one-sided e
 soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running out of the frame at both
 ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
-tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
+tried (:mod:`.seam_retry`); when the main search finds no line at all (dark plates on a bright
+table: the table's slots set its threshold), the line deep relative to the level beside it,
+with the workpiece on both sides (:mod:`.relative_seam`). A plate's top edge too faint to
+measure a step against (``faint_edge``,
 :mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. A dark band that runs on from the located
 end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
