@@ -102,8 +102,11 @@ the band's fit leaves the tack out), then the soft edge maps, then a one-sided e
 soft ramp, the other runs on: :mod:`.one_sided`; not for a lap or tee). A dark line running out of the frame at both
 ends (a fixture slot) is never the seam; when the best line has no boundary at its end (or a
 covered one: a slot under a plate, :mod:`.occlusion`), the next-ranked lines wholly in view are
-tried (:mod:`.seam_retry`). A plate's top edge too faint to measure a step against (``faint_edge``,
-:mod:`.faint_edge`) is replaced by the other plate's line; only a pair's other view, seeing both
+tried (:mod:`.seam_retry`); when the main search finds no line at all (dark plates on a bright
+table: the table's slots set its threshold), the line deep relative to the level beside it,
+with the workpiece on both sides (:mod:`.relative_seam`). A plate's top edge too faint to
+measure a step against (``faint_edge``, :mod:`.faint_edge`) is replaced by the other plate's
+line; only a pair's other view, seeing both
 edges meet at the seam, makes such a view confident. A dark band that runs on from the located
 end to the image border is a line leaving the frame, not a seam end (:mod:`.band_run_on`).
 A SWP short of where the plates' grey, along the seam, gets half way to the table's is not at
@@ -149,6 +152,7 @@ from . import seam_retry as _seam_retry
 from . import fit as _fit
 from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
+from . import relative_seam as _relative_seam
 from . import seam_end as _seam_end
 from . import seam_resumes as _seam_resumes
 from . import end_profile as _end_profile
@@ -410,7 +414,7 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
         # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
         # misses that the later tests accept: it is a tee's)
         if seam is None:
-            _fail(det, why, t0)
+            return _relative_seam_instead(an, settings, reference_px, t0, why)
         return an
     # Second chance. Taken only when it gives a result: otherwise the first pass's reason stands.
     t = time.perf_counter()
@@ -429,6 +433,20 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
     if seam is None:
         an.seam = None
         _fail(det, why, t0)
+    return an
+
+
+def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px, t0: float, why: str) -> Analysis:
+    """The line of the second-chance seam search (:mod:`.relative_seam`: depth relative to the
+    level beside it), analysed, where the main search finds none; else the main search's ``why``."""
+    t = time.perf_counter()
+    found = _relative_seam.find_relative_seam(an.grey, settings, an.line_maps)
+    an.detection.timings_ms["seam_relative"] = (time.perf_counter() - t) * 1e3
+    if found.seam is None:
+        _fail(an.detection, why, t0)
+        return an
+    an = _analyse_seam(an, found.seam, settings, reference_px, t0)
+    _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
     return an
 
 
