@@ -20,13 +20,15 @@ confidence is the other half.
 
 from __future__ import annotations
 
+import math
 from contextlib import contextmanager
 from contextvars import ContextVar
 
-from . import lap_step_view as _lap_step_view
-
 #: The refusal this module looks at again (:func:`swpd.vision.stepped._stepped_swp`'s reason)
 NO_WEB_FACE = "no wide web face beside the crevice"
+#: The two views' SWPs must match: the right one within this distance (px) of the left one's
+#: epipolar line (the daemon's stereo check's default, ``stereo.max_epipolar_px``)
+EPIPOLAR_AGREE_PX = 2.0
 
 _web_face_optional: ContextVar[bool] = ContextVar("web_face_optional", default=False)
 
@@ -46,6 +48,17 @@ def without_web_face():
         _web_face_optional.reset(token)
 
 
+def views_match(left_px, right_px, calib) -> bool:
+    """The two SWPs are one point: the right one near the left one's epipolar line (False
+    without a calibration or a SWP in each view: nothing says they match)."""
+    if calib is None or left_px is None or right_px is None:
+        return False
+    from ..stereo import triangulate  # (vision does not need the stereo package otherwise)
+
+    tri = triangulate.triangulate(calib, left_px, right_px)
+    return bool(math.isfinite(tri.epipolar_px) and tri.epipolar_px <= EPIPOLAR_AGREE_PX)
+
+
 def refused_for_no_web_face(det) -> bool:
     """``det`` (an ImageDetection) was refused only because no web face showed."""
     return not det.ok and NO_WEB_FACE in det.reason
@@ -62,7 +75,7 @@ def rescue_pair(an_l, an_r, analyse_again, calib):
         again = {side: analyse_again(side) for side in redo}
     new_l, new_r = again.get("left", an_l), again.get("right", an_r)
     dl, dr = new_l.detection, new_r.detection
-    if not (dl.ok and dr.ok and _lap_step_view.views_match(dl.swp_px, dr.swp_px, calib)):
+    if not (dl.ok and dr.ok and views_match(dl.swp_px, dr.swp_px, calib)):
         return an_l, an_r
     note = "tee joint: no web face seen (a web as bright as the flange), the two views' SWPs agree"
     for an in again.values():

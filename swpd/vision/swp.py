@@ -127,7 +127,7 @@ Known limits (bench/bench_detect.py measures them): a lap seen from the side of 
 plate (the face hidden) and a tee whose web face is as bright as the flange are not covered
 by the bench scenes (the second is found only as a declared tee whose two views agree,
 :mod:`.bright_web`; its ``flange`` factor refuses the doubtful views); a tee's thin-line pass
-costs ~10 ms more. A declared lap's step seen in one view only: :mod:`.lap_step_view`.
+costs ~10 ms more.
 A plate's end face seen edge-on beside the SWP (a dark strip along the boundary) can join the
 seam's ridge component; the component is then split where its direction jumps and the part with
 plate on both sides is kept (:func:`_seam_part_at_bend`). A tee view where the thin-line pass
@@ -153,7 +153,6 @@ from . import faint_edge as _faint_edge
 from . import seam_retry as _seam_retry
 from . import fit as _fit
 from . import joint_evidence as _joint_evidence
-from . import lap_step_view as _lap_step_view
 from . import one_sided as _one_sided
 from . import relative_seam as _relative_seam
 from . import seam_end as _seam_end
@@ -301,9 +300,6 @@ class Analysis:
     ewp_jog_px: float | None = None
     # a lap / tee SWP's fit and agree factors by the strict rules (:mod:`.joint_evidence`)
     strict_factors: dict = field(default_factory=dict)
-    # a declared lap refused only because its top edges show no step at either end
-    # (:mod:`.lap_step_view`: the pair's other view may show it)
-    lap_step_unseen: bool = False
     # the image's dark-line maps, shared by every seam search in it (:class:`.seam.LineMaps`)
     line_maps: LineMaps | None = None
 
@@ -592,10 +588,9 @@ def _locate_swp_end(an: Analysis, seam: _Seam, swp_at_hi: bool, settings: Vision
     return end, seam, edges, cache
 
 
-def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) -> bool:
+def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) -> None:
     """The joint is the same at both ends: a step at the EWP refuses a butt's SWP, none at
-    either end a declared lap's (the ``band`` factor). Returns whether that last refusal was
-    the band's only one."""
+    either end a declared lap's (the ``band`` factor)."""
     joint = getattr(settings, "joint", "auto")
     # (also for a declared butt / V joint, which accepts a stagger at the SWP: a lap declared a
     # butt by mistake shows its step at one end at least - test_joints' lap view)
@@ -616,13 +611,10 @@ def _check_joint_at_both_ends(end: _End, ewp: _End, settings: VisionSettings) ->
         # views; butt, V, S-curve <= 0.5 px)
         ewp_jog = ewp.jog if ewp.ok and ewp.swp is not None else 0.0
         if max(end.jog, ewp_jog) <= STEP_JOG_PX:
-            band_only = end.factors.get("band", 1.0) >= 1.0
             end.factors["band"] = min(end.factors.get("band", 1.0), 0.05)
             end.confidence = float(np.prod(list(end.factors.values())))
             end.reason = (f"vision.joint is lap but the plates' top edges show no step at either end "
                           f"({end.jog:.1f} / {ewp_jog:.1f} px): is the workpiece a lap joint?")
-            return band_only
-    return False
 
 
 def _report_ends(an: Analysis, end: _End, ewp: _End, cv: _fit.Curve, seam: _Seam, settings: VisionSettings) -> None:
@@ -672,7 +664,7 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
     t = time.perf_counter()
     ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
     tm["ewp"] = (time.perf_counter() - t) * 1e3
-    an.lap_step_unseen = _check_joint_at_both_ends(end, ewp, settings)
+    _check_joint_at_both_ends(end, ewp, settings)
     if not end.ok:
         # (no EWP either: a seam whose SWP end is not found may not be the seam - a tee's web
         # face taken for it reported an "EWP" 330 px off)
@@ -773,20 +765,13 @@ def _closed_match_right(an_r: Analysis, left_det: ImageDetection, an_l: Analysis
 
 def _declared_joint_in_two_views(an_l: Analysis, an_r: Analysis, left, right, settings: VisionSettings,
                                  calib) -> tuple[Analysis, Analysis]:
-    """A declared lap's or tee's signature that one view may not show and the other does, the
-    two views' SWPs matching: a lap's step (:mod:`.lap_step_view`), a tee's web face
-    (:mod:`.bright_web`). Returns the pair's Analyses (a tee's views may be new ones)."""
-    joint = getattr(settings, "joint", "auto")
-    if joint == "tee":
-        an_l, an_r = _bright_web.rescue_pair(
-            an_l, an_r, lambda side: analyse(left, settings, line_maps=an_l.line_maps) if side == "left"
-            else analyse(right, settings, line_maps=an_r.line_maps), calib)
-    elif joint == "lap" and (an_l.lap_step_unseen or an_r.lap_step_unseen):
-        # (a view so refused is not ok, so at most one of the two is lifted)
-        if _lap_step_view.views_match(an_l.detection.swp_px, an_r.detection.swp_px, calib):
-            for this_an, other_an in ((an_l, an_r), (an_r, an_l)):
-                _lap_step_view.lift_unseen_step(this_an, other_an, STEP_JOG_PX, settings.min_confidence)
-    return an_l, an_r
+    """A declared tee's web face that neither view shows (a web as bright as the flange), the two
+    views' SWPs matching (:mod:`.bright_web`). Returns the pair's Analyses (new ones when so)."""
+    if getattr(settings, "joint", "auto") != "tee":
+        return an_l, an_r
+    return _bright_web.rescue_pair(
+        an_l, an_r, lambda side: analyse(left, settings, line_maps=an_l.line_maps) if side == "left"
+        else analyse(right, settings, line_maps=an_r.line_maps), calib)
 
 
 def detect_pair(left: np.ndarray, right: np.ndarray, settings: VisionSettings,

@@ -36,7 +36,7 @@ def test_the_web_face_test_is_waived_only_inside_the_context():
 
 @pytest.mark.parametrize("match, again_ok, kept", [(True, True, True), (False, True, False), (True, False, False)])
 def test_a_rescued_view_is_kept_only_when_both_agree(monkeypatch, match, again_ok, kept):
-    monkeypatch.setattr(bright_web._lap_step_view, "views_match", lambda a, b, calib: match)
+    monkeypatch.setattr(bright_web, "views_match", lambda a, b, calib: match)
     left, right = _an(False, None, NO_FACE), _an(True)
     again = _an(again_ok, (101.0, 80.0))
     seen = []
