@@ -63,6 +63,9 @@ from swpd.stereo import calibration, triangulate  # noqa: E402
 from swpd.vision import detect_pair  # noqa: E402
 
 WRONG_PX = 5.0
+#: A pair answered this far (mm) from the true SWP in 3D is a wrong answer whatever its pixel
+#: errors (the outside bench's success limit): 5 px are several mm at 800 mm on a 640x480 sensor
+WRONG_MM = 5.0
 LOOSE_PX = 1.0
 
 
@@ -202,6 +205,9 @@ def report(results: list[PairResult], label: str) -> None:
     print(f"  of them stopped by the daemon's stereo checks (epipolar, ray gap): {len(stopped)}; "
           f"would move the torch: {len(wrong) - len(stopped)}")
     print(f"found but refused by the stereo checks: {sum(1 for r in found if r.stereo_refusal)}")
+    far = [r for r in results if r.answered and r.err_mm is not None and r.err_mm > WRONG_MM and not r.stereo_refusal]
+    print(f"answered more than {WRONG_MM:g} mm off in 3D, past the stereo checks (the torch would go there): "
+          f"{len(far)}" + (f"  ({', '.join(f'{r.seed}: {r.err_mm:.1f} mm' for r in far)})" if far else ""))
     print(f"loose (found, an image > {LOOSE_PX:g} px off): {len(loose)}")
     _image_counts(results)
     print(f"2D error over found images: median {_q(errs, 50):.3f} px, p95 {_q(errs, 95):.3f} px (n={len(errs)})")

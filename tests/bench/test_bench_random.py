@@ -54,3 +54,13 @@ def test_knob_labels_name_every_drawn_feature(bench):
                  "clamps>0", "marks=rust", "bright_web"):
         assert want in labels
     assert "wires>0" not in labels
+
+
+def test_report_names_answers_far_off_in_3d_that_the_stereo_checks_pass(bench, capsys):
+    far, near, stopped = (pair(bench, True, True, True, 0.5, 3.4) for _ in range(3))
+    far.seed, far.err_mm = 1017, 6.7
+    near.seed, near.err_mm = 1018, 0.5
+    stopped.seed, stopped.err_mm, stopped.stereo_refusal = 1007, 5.1, "the two rays miss each other"
+    bench.report([far, near, stopped], "dev")
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("answered more than"))
+    assert line.endswith(": 1  (1017: 6.7 mm)")
