@@ -72,7 +72,7 @@ class Curve:
         return d @ self.direction, d @ self._nrm
 
     def t_at(self, s: np.ndarray | float) -> np.ndarray:
-        return np.polyval(self.coeffs, (np.asarray(s, dtype=np.float64) - self.s_mean) / self.s_scale)
+        return horner(self.coeffs, (np.asarray(s, dtype=np.float64) - self.s_mean) / self.s_scale)
 
     def point_at(self, s: np.ndarray | float) -> np.ndarray:
         s = np.asarray(s, dtype=np.float64)
@@ -83,7 +83,7 @@ class Curve:
         x = (s - self.s_mean) / self.s_scale
         # np.polyval(np.polyder(coeffs), x) and np.linalg.norm, the same operations without wrappers
         n = len(self.coeffs) - 1
-        slope = float(np.polyval(self.coeffs[:-1] * np.arange(n, 0, -1), x)) / self.s_scale if n > 0 else 0.0
+        slope = float(horner(self.coeffs[:-1] * np.arange(n, 0, -1), x)) / self.s_scale if n > 0 else 0.0
         v = self.direction + slope * self._nrm
         return v / math.sqrt(v.dot(v))
 
@@ -94,6 +94,16 @@ class Curve:
     def sample(self, s0: float, s1: float, step: float = 0.5) -> np.ndarray:
         n = max(2, int(np.ceil(abs(s1 - s0) / step)) + 1)
         return self.point_at(np.linspace(s0, s1, n))
+
+
+def horner(coeffs: np.ndarray, x):
+    """np.polyval(coeffs, x): the same operations in the same order (Horner's rule from a zero
+    start), without its wrapper's conversions and zeros_like, which cost more than the sum on
+    the short curves here."""
+    y = x * 0.0 + coeffs[0]
+    for c in coeffs[1:]:
+        y = y * x + c
+    return y
 
 
 def fast_median(x: np.ndarray) -> float:
@@ -234,7 +244,7 @@ def fit_curve(
         except np.linalg.LinAlgError:
             a, *_ = np.linalg.lstsq(Vw, tw, rcond=None)
         coeffs, s_mean, s_scale = a, sm, sc
-        r = t - np.polyval(coeffs, (s - sm) / sc)
+        r = t - horner(coeffs, (s - sm) / sc)
         ri = r[inl]
         sigma = 1.4826 * fast_median(np.abs(ri - fast_median(ri))) if m > 3 else float(np.std(ri))
         tol = max(reject * sigma, min_tol_px)

@@ -115,3 +115,12 @@ def test_the_medians_are_numpys():
         assert np.array_equal(fit.axis_medians(vals, 0), np.median(vals, axis=0))
         assert np.array_equal(fit.axis_medians(vals.T, 1), np.median(vals.T, axis=1))
         assert fit.fast_median(vals[:, 0]) == np.median(vals[:, 0])
+
+
+def test_horner_is_numpys_polyval():
+    rng = np.random.default_rng(3)
+    for deg in range(0, 5):
+        c = rng.normal(0.0, 10.0, deg + 1)
+        x = rng.normal(0.0, 3.0, 50)
+        assert np.array_equal(fit.horner(c, x), np.polyval(c, x))
+        assert fit.horner(c, 0.7) == np.polyval(c, 0.7)
