@@ -134,8 +134,8 @@ def orient_chain(chain: np.ndarray, grey: np.ndarray, offset: float = 2.0) -> np
     right = np.stack([-d[:, 1], d[:, 0]], axis=1)  # display-right of the walking direction
     h, w = grey.shape[:2]
     lim = np.array([w - 1, h - 1])
-    a = np.clip(np.round(p + offset * right), 0, lim).astype(int)
-    b = np.clip(np.round(p - offset * right), 0, lim).astype(int)
+    a = np.minimum(np.maximum(np.round(p + offset * right), 0), lim).astype(int)  # (np.clip's pixels)
+    b = np.minimum(np.maximum(np.round(p - offset * right), 0), lim).astype(int)
     diff = grey[a[:, 1], a[:, 0]].astype(float) - grey[b[:, 1], b[:, 0]].astype(float)
     return np.asarray(chain) if diff.sum() >= 0 else np.asarray(chain)[::-1].copy()
 

@@ -156,7 +156,7 @@ def _walk_verdict(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, vin: 
         a = np.round(tail[None] + (offs - 2.5) * u_out).astype(int)
         b = np.round(tail[None] + (offs + 2.5) * u_out).astype(int)
         okk = np.all((a >= 0) & (a <= lim) & (b >= 0) & (b <= lim), axis=2)
-        a, b = np.clip(a, 0, lim), np.clip(b, 0, lim)
+        a, b = np.minimum(np.maximum(a, 0), lim), np.minimum(np.maximum(b, 0), lim)  # (np.clip on the int pixels)
         steps = (grey_f[b[..., 1], b[..., 0]].astype(np.float64)
                  - grey_f[a[..., 1], a[..., 0]].astype(np.float64)) * sign
         for ok_k, step in zip(okk, steps, strict=True):

@@ -90,8 +90,8 @@ def _both_sides_at_table_share(comps, lb: int, table: _plate_region.TableLevel) 
     hh, ww = table.smooth.shape
     both = np.ones(len(px), bool)
     for sgn in (-1, 1):
-        qx = np.clip(np.round(px + sgn * off * nx), 0, ww - 1).astype(np.intp)
-        qy = np.clip(np.round(py + sgn * off * ny), 0, hh - 1).astype(np.intp)
+        qx = np.minimum(np.maximum(np.round(px + sgn * off * nx), 0), ww - 1).astype(np.intp)
+        qy = np.minimum(np.maximum(np.round(py + sgn * off * ny), 0), hh - 1).astype(np.intp)
         both &= table.at_table(table.smooth[qy, qx], SIDE_RELATIVE_STEP)
     return float(both.mean()) if len(both) else 0.0
 
