@@ -86,16 +86,6 @@ def end_beyond_shallow_tack(grey: np.ndarray, seam, at_hi: bool, settings, edges
     """The seam end at ``at_hi`` located beyond a shallow tack (:func:`bridge_shallow_tack`):
     (end, the seam with the open stretch's points added), or None when there is none to bridge,
     the joint is a tee, or the end located beyond it is not confident."""
-    from .end import _end_curve, _locate_end
-
     if getattr(settings, "joint", "auto") == "tee":
         return None
-    cv, s_end, _ = _end_curve(seam, at_hi)
-    bridge = bridge_shallow_tack(grey, cv, s_end, seam.half_width)
-    if bridge is None:
-        return None
-    longer = seam.extended(bridge.points, at_hi)
-    end = _locate_end(grey, grey, edges, cache, longer, at_hi, settings, tack_span=(bridge.tack_from, bridge.band_from))
-    if not end.ok or end.confidence < settings.min_confidence:
-        return None
-    return end, longer
+    return _tack_end.end_beyond(bridge_shallow_tack, grey, seam, at_hi, settings, edges, cache)

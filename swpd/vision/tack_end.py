@@ -127,10 +127,17 @@ def end_beyond_tack(grey: np.ndarray, seam, at_hi: bool, settings, edges, cache)
     """The seam end at ``at_hi`` located beyond a tack (:func:`bridge_tack`): (end, the seam with
     the open stretch's points added), or None when there is no tack to bridge or the end
     located beyond it is not confident."""
+    return end_beyond(bridge_tack, grey, seam, at_hi, settings, edges, cache)
+
+
+def end_beyond(bridge_of, grey: np.ndarray, seam, at_hi: bool, settings, edges, cache):
+    """The seam end at ``at_hi`` located beyond the tack that ``bridge_of(grey, curve, s_end,
+    half_width)`` bridges (a TackBridge, or None): (end, the seam with the open stretch's points
+    added), or None when there is none or the end located beyond it is not confident."""
     from .end import _end_curve, _locate_end
 
     cv, s_end, _ = _end_curve(seam, at_hi)
-    bridge = bridge_tack(grey, cv, s_end, seam.half_width)
+    bridge = bridge_of(grey, cv, s_end, seam.half_width)
     if bridge is None:
         return None
     longer = seam.extended(bridge.points, at_hi)
