@@ -146,11 +146,7 @@ def find_relative_seam(grey: np.ndarray, settings: VisionSettings,
     hy = np.clip(np.round(pts[:, 1] / 2).astype(np.intp), 0, rm.half.shape[0] - 1)
     hx = np.clip(np.round(pts[:, 0] / 2).astype(np.intp), 0, rm.half.shape[1] - 1)
     wts = rr.grey_ridge[hy, hx].astype(np.float64)
-    depth = float(_fit.fast_quantile(wts, 90))
-    if _seam._encloses_hole(comps, best.label):
-        seam, why = _seam._closed_seam(pts, wts, depth, 2, float(settings.max_seam_width_px)), ""
-    else:
-        seam, why = _seam._open_seam(pts, wts, depth, rm.ridge, pix, settings, 2)
+    seam, why = _seam._component_seam(comps, pix, best.label, pts, wts, rm.ridge, settings, 2)
     return RelativeSeam(seam, why, best.side_level, best.table_level)
 
 
@@ -166,25 +162,12 @@ def _best_on_workpiece(comps, top: np.ndarray, table: _plate_region.TableLevel) 
 
 def _sides_on_workpiece(comps, lb: int, table: _plate_region.TableLevel) -> tuple[float, float]:
     """The share of component ``lb``'s pixels whose two sides, across its main axis, both lie off
-    the table's level (the side offsets of :mod:`.seam_on_table`), and the sides' median level."""
-    m = comps.lab == lb
-    k = _seam_on_table.CLOSING_SCALE
-    px, py = comps.xs[m] / k, comps.ys[m] / k
-    theta = 0.5 * np.arctan2(2 * comps.cxy[lb], comps.cxx[lb] - comps.cyy[lb])
-    nx, ny = -np.sin(theta), np.cos(theta)
-    off = max(_seam_on_table.SIDE_OFFSET_PX, _seam_on_table.SIDE_OFFSET_PX / 2 + float(comps.width[lb])) / k
-    hh, ww = table.smooth.shape
-    both = np.ones(len(px), bool)
-    levels = []
-    for sgn in (-1, 1):
-        qx = np.clip(np.round(px + sgn * off * nx), 0, ww - 1).astype(np.intp)
-        qy = np.clip(np.round(py + sgn * off * ny), 0, hh - 1).astype(np.intp)
-        side = table.smooth[qy, qx]
-        both &= ~table.at_table(side)
-        levels.append(side)
+    the table's level (:func:`.seam_on_table.side_levels`), and the sides' median level."""
+    side_a, side_b = _seam_on_table.side_levels(comps, lb, table)
+    both = ~table.at_table(side_a) & ~table.at_table(side_b)
     if not len(both):
         return 0.0, 0.0
-    return float(both.mean()), float(_fit.fast_median(np.concatenate(levels).astype(np.float32)))
+    return float(both.mean()), float(_fit.fast_median(np.concatenate([side_a, side_b]).astype(np.float32)))
 
 
 #: The factor of an answer on a seam this search found between plates darker than the table.

@@ -484,10 +484,17 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     if score[best] <= 0:
         return None, "no seam: no long thin dark line in the image"
     pts, wts = _seam_pixels(comps, pix, best, rm.half, scale)
+    return _component_seam(comps, pix, best, pts, wts, rm.ridge, settings, scale)
+
+
+def _component_seam(comps: _Components, pix: _CoherentPixels, best: int, pts: np.ndarray, wts: np.ndarray,
+                    ridge: np.ndarray, settings: VisionSettings, scale: int) -> tuple[_Seam | None, str]:
+    """The seam of component ``best`` (its points ``pts``, weights ``wts``): an ellipse when it
+    encloses a hole, else the paper's polynomial; its depth the weights' 90th percentile."""
     depth = float(_fit.fast_quantile(wts, 90))
     if _encloses_hole(comps, best):
         return _closed_seam(pts, wts, depth, scale, float(settings.max_seam_width_px)), ""
-    return _open_seam(pts, wts, depth, rm.ridge, pix, settings, scale)
+    return _open_seam(pts, wts, depth, ridge, pix, settings, scale)
 
 
 #: The candidate lines weighed when a line of ``rank`` > 0 is asked for (:mod:`.seam_retry`;

@@ -82,18 +82,26 @@ def table_lines(comps, ranked: np.ndarray, closing: np.ndarray, wanted: int = 1)
 def _both_sides_at_table_share(comps, lb: int, table: _plate_region.TableLevel) -> float:
     """The share of component ``lb``'s pixels whose two sides, across its main axis, both lie at
     the table's level (``table``: on the closing at CLOSING_SCALE)."""
+    side_a, side_b = side_levels(comps, lb, table)
+    both = table.at_table(side_a, SIDE_RELATIVE_STEP) & table.at_table(side_b, SIDE_RELATIVE_STEP)
+    return float(both.mean()) if len(both) else 0.0
+
+
+def side_levels(comps, lb: int, table: _plate_region.TableLevel) -> tuple[np.ndarray, np.ndarray]:
+    """The levels of ``table``'s smoothed closing (CLOSING_SCALE) on each side of component
+    ``lb``'s pixels, SIDE_OFFSET_PX (or half that past its width) across its main axis."""
     m = comps.lab == lb
     px, py = comps.xs[m] / CLOSING_SCALE, comps.ys[m] / CLOSING_SCALE
     theta = 0.5 * np.arctan2(2 * comps.cxy[lb], comps.cxx[lb] - comps.cyy[lb])
     nx, ny = -np.sin(theta), np.cos(theta)          # the normal of the main axis
     off = max(SIDE_OFFSET_PX, SIDE_OFFSET_PX / 2 + float(comps.width[lb])) / CLOSING_SCALE
     hh, ww = table.smooth.shape
-    both = np.ones(len(px), bool)
+    sides = []
     for sgn in (-1, 1):
         qx = np.minimum(np.maximum(np.round(px + sgn * off * nx), 0), ww - 1).astype(np.intp)
         qy = np.minimum(np.maximum(np.round(py + sgn * off * ny), 0), hh - 1).astype(np.intp)
-        both &= table.at_table(table.smooth[qy, qx], SIDE_RELATIVE_STEP)
-    return float(both.mean()) if len(both) else 0.0
+        sides.append(table.smooth[qy, qx])
+    return sides[0], sides[1]
 
 
 def coarse_closing(image: np.ndarray, ridge: np.ndarray, scale: int) -> np.ndarray:

@@ -45,16 +45,12 @@ def bridge_shallow_tack(grey: np.ndarray, curve, s_end: float, hw: float) -> _ta
     """Walk from the ridge's end ``s_end`` along ``curve`` (oriented outwards) across a shallow
     stretch of the band (a tack's bead) to the open seam beyond it; None when the band does not
     resume within TACK_MAX_PX between the plates, or it resumes for too short."""
-    ref = _tack_end._reference(grey, curve, s_end, hw)
-    if ref is None:
+    start = _tack_end.walk_start(grey, curve, s_end, hw)
+    if start is None:
         return None
-    depth0, plate0 = ref
-    u = curve.tangent_at(s_end)
-    nrm = np.array([-u[1], u[0]])
-    p_end = curve.point_at(np.array([s_end]))[0]
-    keep = INTERRUPT_DEPTH_SHARE * depth0
-    stay = _tack_end.RESUME_DEPTH_SHARE * depth0  # once resumed, the band lasts while this deep
-    tolerance = np.maximum(_tack_end.PLATE_LEVEL_SHARE * depth0, _tack_end.PLATE_LEVEL_REL * plate0)
+    p_end, u, nrm, plate0, tolerance = start.p_end, start.u, start.nrm, start.plate0, start.tolerance
+    keep = INTERRUPT_DEPTH_SHARE * start.depth0
+    stay = _tack_end.RESUME_DEPTH_SHARE * start.depth0  # once resumed, the band lasts while this deep
     found, miss, gap_from = [], 0.0, None
     for d in np.arange(_tack_end.STEP_PX, _tack_end.TACK_MAX_PX + 40.0 + 1e-9, _tack_end.STEP_PX):
         p = p_end + d * u

@@ -81,19 +81,41 @@ def _reference(grey, curve, s_end: float, hw: float):
     return depth, np.median(np.array(levels), axis=0)
 
 
-def bridge_tack(grey: np.ndarray, curve, s_end: float, hw: float) -> TackBridge | None:
-    """Walk from the ridge's end ``s_end`` along ``curve`` (oriented outwards) across an
-    interruption of the band (a tack) to the open seam beyond it; None when the band does not
-    resume within TACK_MAX_PX, the plates beside do not go on, or it resumes for too short."""
+@dataclass(frozen=True)
+class WalkStart:
+    """Where a walk across a tack starts: the ridge's end ``p_end`` with the seam's direction ``u``
+    and normal ``nrm`` there, the open band's depth and the plates' levels inside, and how far
+    the plates' levels may stray from those (``tolerance``)."""
+
+    p_end: np.ndarray
+    u: np.ndarray
+    nrm: np.ndarray
+    depth0: float
+    plate0: np.ndarray
+    tolerance: np.ndarray
+
+
+def walk_start(grey: np.ndarray, curve, s_end: float, hw: float) -> WalkStart | None:
+    """The walk's start at the ridge's end ``s_end`` of ``curve`` (oriented outwards), or None when
+    the open band inside cannot be measured."""
     ref = _reference(grey, curve, s_end, hw)
     if ref is None:
         return None
     depth0, plate0 = ref
     u = curve.tangent_at(s_end)
-    nrm = np.array([-u[1], u[0]])
-    p_end = curve.point_at(np.array([s_end]))[0]
-    keep = RESUME_DEPTH_SHARE * depth0
     tolerance = np.maximum(PLATE_LEVEL_SHARE * depth0, PLATE_LEVEL_REL * plate0)
+    return WalkStart(curve.point_at(np.array([s_end]))[0], u, np.array([-u[1], u[0]]), depth0, plate0, tolerance)
+
+
+def bridge_tack(grey: np.ndarray, curve, s_end: float, hw: float) -> TackBridge | None:
+    """Walk from the ridge's end ``s_end`` along ``curve`` (oriented outwards) across an
+    interruption of the band (a tack) to the open seam beyond it; None when the band does not
+    resume within TACK_MAX_PX, the plates beside do not go on, or it resumes for too short."""
+    start = walk_start(grey, curve, s_end, hw)
+    if start is None:
+        return None
+    p_end, u, nrm, plate0, tolerance = start.p_end, start.u, start.nrm, start.plate0, start.tolerance
+    keep = RESUME_DEPTH_SHARE * start.depth0
     found, d, miss, gap_from = [], STEP_PX, 0.0, None
     while d <= TACK_MAX_PX + 40.0:
         p = p_end + d * u
