@@ -73,6 +73,8 @@ class EpipolarMatch:
 
 
 def _tangents(points: np.ndarray) -> np.ndarray:
+    if len(points) < 2:  # a line of the start alone has no direction
+        return np.zeros_like(points, dtype=np.float64)
     d = np.gradient(points, axis=0)
     n = np.linalg.norm(d, axis=1, keepdims=True)
     return d / np.where(n > 0, n, 1.0)

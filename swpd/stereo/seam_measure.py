@@ -190,6 +190,11 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     left_img, right_img = _grey(left_img), _grey(right_img)
     left = _seam.refine_centreline(left_img, det_l.seam_px, _band_width_px(det_l), det_l.swp_px)
     right = _seam.refine_centreline(right_img, det_r.seam_px, _band_width_px(det_r), det_r.swp_px)
+    if len(left.points) < 2 or len(right.points) < 2:
+        # no band sample refined beyond the SWP (a seam end seen over a few px only): no line
+        return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False,
+                      "the seam's band could not be followed from the SWP in "
+                      + ("the left image" if len(left.points) < 2 else "the right image"))
     kind = joint or det_l.joint
     sides, rect, seam_r = _side_surfaces(calib, left_img, right_img, left, det_l, det_r, kind == "v-groove")
     work, stepped = _work_side(sides, kind)

@@ -144,3 +144,28 @@ def test_fit_plane_trims_outliers():
     plane = sf.fit_plane(pts)
     assert math.degrees(math.acos(abs(plane.normal @ n_true))) < 0.2
     assert plane.normal @ plane.centroid < 0  # towards the camera
+
+
+def test_centreline_of_a_band_that_cannot_be_followed_is_the_start_alone():
+    # a featureless image: no band sample refines, the line is the SWP alone, no exception
+    grey = np.full((200, 300), 120, np.uint8)
+    coarse = np.column_stack([np.linspace(150, 60, 12), np.full(12, 100.0)])
+    line = sm.refine_centreline(grey, coarse, 2.0, start_px=(150.0, 100.0))
+    assert len(line.points) == 1
+    assert np.allclose(line.points[0], (150.0, 100.0))
+    assert np.all(line.tangents == 0)
+
+
+def test_measure_seam_refuses_a_seam_it_cannot_follow_from_the_swp(calib):
+    # dev random cell 1051's small plate made measure_seam raise (np.gradient of one point)
+    from types import SimpleNamespace
+
+    from swpd.stereo import seam_measure
+
+    grey = np.full((576, 768), 120, np.uint8)
+    coarse = [(float(x), 300.0) for x in np.linspace(400, 300, 12)]
+    det = SimpleNamespace(seam_px=coarse, swp_px=(400.0, 300.0), ewp_px=(300.0, 300.0),
+                          corners_px=None, joint="butt")
+    m = seam_measure.measure_seam(calib, grey, grey, det, det)
+    assert "could not be followed from the SWP" in m.reason
+    assert len(m.points_mm) == 0
