@@ -36,6 +36,8 @@ from . import seam as _seam
 EDGE_REACH_PX = (6.0, 90.0)
 #: Step between samples along the edge (px).
 EDGE_STEP_PX = 2.0
+#: The walk's steps at most: three times the reach's (a sample can land back along the edge).
+MAX_EDGE_STEPS = int(3 * (EDGE_REACH_PX[1] - EDGE_REACH_PX[0]) / EDGE_STEP_PX)
 #: Half length of the profile across the edge searched for its gradient peak (px).
 PROFILE_HALF_PX = 6.0
 #: Fewest edge samples kept by the robust line fit for a plate's edge to count.
@@ -115,15 +117,20 @@ def plate_edge(grey: np.ndarray, corner_px, seam_tangent_px: np.ndarray, side: i
     away = side * np.array([-t[1], t[0]])
     c0 = np.asarray(corner_px, float)
     pts, heading, centre = [], away, c0 + EDGE_REACH_PX[0] * away
-    while np.linalg.norm(centre - c0) < EDGE_REACH_PX[1]:
+    for _ in range(MAX_EDGE_STEPS):
+        if np.linalg.norm(centre - c0) >= EDGE_REACH_PX[1]:
+            break
         # the edge is crossed along the seam's direction (it runs roughly perpendicular to it);
-        # the walk follows the edge found so far (in perspective it is not perpendicular)
+        # the walk follows the edge found so far (in perspective it is not perpendicular) and
+        # steps on from where it is where a sample finds no edge
         p = _edge_sample(grey, centre, t)
         if p is not None:
             pts.append(p)
             if np.linalg.norm(p - c0) > 2 * EDGE_REACH_PX[0]:
                 heading = (p - c0) / np.linalg.norm(p - c0)
-        centre = (pts[-1] if pts else centre) + EDGE_STEP_PX * heading
+        centre = (centre if p is None else p) + EDGE_STEP_PX * heading
+    else:
+        return None  # samples that step back along the edge: no straight edge walked out
     if len(pts) < MIN_EDGE_SAMPLES:
         return None
     pts = np.array(pts, np.float32)

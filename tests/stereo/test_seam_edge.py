@@ -134,3 +134,25 @@ def test_plate_edge_found_in_an_image_of_a_square_plate_end():
         assert abs(e.point_px[0] - (200 + slope * (e.point_px[1] - 120))) < 0.15
         true_dir = np.array([slope, 1.0]) / math.hypot(slope, 1.0)
         assert math.degrees(math.acos(min(1.0, abs(e.direction_px @ true_dir)))) < 0.3
+
+
+def test_plate_edge_walk_ends_where_the_edge_fades_out():
+    # outside case_003 hung SEAM here: after a found sample, a missing one made the walk
+    # restart from the same point for ever. An edge that stops half way along the reach.
+    import threading
+
+    grey = np.full((300, 300), 60, np.uint8)
+    grey[:, 150:] = 180                  # the plate's end edge: x = 150, plate to the right
+    grey[262:, 100:200] = 120            # ... fading out below y = 262 (no step there)
+    result = {}
+
+    def walk():
+        result["edge"] = se.plate_edge(grey, (150.0, 200.0), np.array([1.0, 0.0]), 1)
+
+    th = threading.Thread(target=walk, daemon=True)
+    th.start()
+    th.join(timeout=20)
+    assert not th.is_alive(), "the edge walk did not end"
+    edge = result["edge"]
+    assert edge is not None
+    assert abs(edge.point_px[0] - 150.0) < 1.0 and abs(edge.direction_px[0]) < 0.05
