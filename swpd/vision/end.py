@@ -730,6 +730,8 @@ class _BandGeometry:
     faint_side: int | None  # the side whose faint line was replaced by the other's
     #: a lap's lower plate's top edge fitted over LAP_TOP_EDGE_ACROSS_PX: side -> (c0, c1, fit)
     lap_edge: Callable[[int], tuple] | None = None
+    #: a tack weld's extent along the seam (local sigma, px) left out of the band's fit (:mod:`.tee_tack`)
+    tack_span: tuple[float, float] | None = None
 
 
 @dataclass
@@ -907,6 +909,8 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     # (only narrow bands are judged by their edge blurs: see the ``band`` factor)
     blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg, tu, vals, prof)
     geo = _BandGeometry(prof, res, o, u, nrm, qual.q_band, qual.q_side, two_sides, sg, tu, vals, qual.noise, qual.conts, faint)
+    if tack_span is not None:
+        geo.tack_span = tuple(float((np.asarray(p) - o) @ u) for p in tack_span)
     if not light and getattr(settings, "joint", "auto") == "lap":
         # A lap's SWP is where the lower plate's top edge line alone meets the crevice: that
         # line comes from a longer stretch of the edge (LAP_TOP_EDGE_ACROSS_PX), everything

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import bright_web as _bright_web
 from . import fit as _fit
+from . import tee_tack as _tee_tack
 from .frames import _local, _pixels_box
 
 if TYPE_CHECKING:
@@ -138,7 +139,7 @@ def _web_face_beside(grey: np.ndarray, geo: _BandGeometry, lower: int) -> bool:
     """
     prof, res, o, u, nrm = geo.prof, geo.res, geo.o, geo.u, geo.nrm
     b_end = float(res[lower][0])
-    ss = np.arange(b_end - 24.0, b_end - 4.0, 1.0)
+    ss = _tee_tack.web_face_stations(b_end, geo.tack_span)
     dist = np.arange(2.0, WEB_FACE_MIN_PX + 2.5, 1.0)
 
     def side_levels(side: int):
