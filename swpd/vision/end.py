@@ -25,6 +25,7 @@ from . import edge_slope as _edge_slope
 from . import faint_edge as _faint
 from . import fit as _fit
 from . import plate_corner as _plate_corner
+from . import tack_boundary as _tack_boundary
 from .occlusion import _boundary_ends_at_plate
 from .frames import _local, _pixels_box
 from .seam import _Seam
@@ -215,6 +216,7 @@ class _Coarse:
     edge_curves: dict  # side -> the seam edge's curve (the centre curve when not separated)
     corners: dict  # side -> where the seam edge meets the boundary
     initial: np.ndarray  # the initial SWP: the corners' midpoint
+    tack_span: tuple | None = None  # a tack beside the seam on one plate's end (:mod:`.tack_boundary`)
 
     @property
     def nrm(self) -> np.ndarray:
@@ -236,18 +238,25 @@ def _crop_chains(edges, chains_cache, E, shape):
     return chains_cache[key]
 
 
-def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
-    """Per side, the nearest chain crossing the corridor beside the seam end and its fitted curve.
+def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings, grey=None):
+    """Per side, the nearest chain crossing the corridor beside the seam end and its fitted curve
+    (``grey``: past a tack weld on one plate's end, :mod:`.tack_boundary`).
 
-    Returns (boundary, bcurves), or a failure's reason (str)."""
+    Returns (boundary, bcurves, the tack's span or None), or a failure's reason (str)."""
     boundary = {}
     band = hw + 1.5
+    side_cands = {}
     for side in (-1, 1):
         cands = _boundary_candidates(chains, E, u, nrm, band, side)
         cands = [c for c in cands if -WALL_MAX_PX - 3 <= c[0] <= 8]
+        side_cands[side] = cands
         if cands:
             cands.sort(key=lambda c: c[0])
             boundary[side] = cands[0]
+    tack_span = None
+    if grey is not None:
+        moved = _tack_boundary.boundary_past_tack(grey, side_cands, boundary, E, u, nrm, hw)
+        tack_span, boundary = _tack_boundary.tack_span(boundary, moved, E, u), moved
     if not boundary:
         # no chain crosses straight: a small plate's corners inside the corridor, on both sides
         # of the seam at the same place (:mod:`.plate_corner`)
@@ -267,7 +276,7 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
     for side in (-1, 1):
         if side not in bcurves:
             bcurves[side] = bcurves[-side]
-    return boundary, bcurves
+    return boundary, bcurves, tack_span
 
 
 def _seam_edge_pixels(edges, chains_cache, seam: _Seam, fine: bool, shape) -> np.ndarray:
@@ -332,10 +341,10 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
     chains = _crop_chains(edges, chains_cache, E, grey.shape)
     if chains is None:
         return _End(False, "seam end at the image border")
-    found = _coarse_boundary(chains, E, u, nrm, hw, settings)
+    found = _coarse_boundary(chains, E, u, nrm, hw, settings, grey)
     if isinstance(found, str):
         return _End(False, found)
-    boundary, bcurves = found
+    boundary, bcurves, tack_span = found
     sig_b = float(np.mean([boundary[s][0] for s in boundary]))
     exy = _seam_edge_pixels(edges, chains_cache, seam, fine, grey.shape)
     s_b = s_end + sig_b
@@ -344,7 +353,7 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
     if corners is None:
         return _End(False, "seam and boundary do not intersect near the seam end")
     initial = 0.5 * (corners[-1] + corners[1])
-    return _Coarse(cv, u, hw, chains, boundary, bcurves, edge_curves, corners, initial)
+    return _Coarse(cv, u, hw, chains, boundary, bcurves, edge_curves, corners, initial, tack_span)
 
 
 def _fine_window(initial, settings: VisionSettings, shape):
@@ -380,7 +389,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
     end.pixel_swp = 0.5 * (pix[-1] + pix[1])
     end.factors["corners"] = {2: 1.0, 1: 0.85, 0: 0.7}[len(found)]
     # --- sub-pixel refinement --------------------------------------------------------------
-    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, tack_span=tack_span)
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, tack_span=tack_span or co.tack_span)
     if ref is None:
         end.swp = end.pixel_swp
         end.corners = [pix[-1], pix[1]]
