@@ -410,7 +410,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
 
 def _ewp_end(end: _End, grey_f, co: _Coarse, seam: _Seam, settings: VisionSettings, shape) -> _End:
     """The EWP: the coarse step's corners refined to sub-pixel (single steps), no fine step."""
-    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, light=True)
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, light=True, tack_span=co.tack_span)
     if ref is None:
         return _End(False, "EWP: sub-pixel fit failed", initial=co.initial)
     end.swp, end.corners = ref.swp, ref.corners
