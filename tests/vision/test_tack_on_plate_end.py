@@ -68,14 +68,23 @@ def test_other_stretches_are_not_a_tack():
     assert not _levels(stretch=float("nan")).is_metal_then_table()  # a stretch outside the image
 
 
-def test_staggered_plate_end_keeps_its_boundary():
-    # plate a runs on 12 px beyond plate b's end, the table between: no tack, the boundaries stand
-    img, truth = butt_joint(**G)
-    x_end, y = truth["swp"]
-    grey = img.copy()
-    grey[int(y - 2.5 - 60) : int(y - 1.5), int(x_end) : int(x_end + 12)] = 200
-    o, u, nrm = np.array(truth["swp"]), np.array([1.0, 0.0]), np.array([0.0, 1.0])
-    pts = np.zeros((6, 2))
-    boundary = {-1: (12.0, pts), 1: (0.0, pts)}
-    cands = {-1: [(12.0, pts)], 1: [(0.0, pts)]}
-    assert tack_boundary.boundary_past_tack(grey, cands, boundary, o, u, nrm, 1.5) is boundary
+def _analysed_with_and_without_the_rule(img, monkeypatch):
+    with_rule = vswp.analyse(img, VisionSettings()).detection
+    monkeypatch.setattr(tack_boundary, "boundary_past_tack", lambda grey, cands, boundary, *a: boundary)
+    without = vswp.analyse(img, VisionSettings()).detection
+    return with_rule, without
+
+
+@pytest.mark.parametrize("scene", ["stagger", "wall"])
+def test_ends_without_a_tack_keep_their_boundary(scene, monkeypatch):
+    # stagger: plate a (above the gap) runs on 12 px beyond plate b's end, the table beside it;
+    # wall: both plates' end faces seen beyond their top edges (a grey strip between plate and
+    # table on both sides). Neither is a tack on one plate's end: the answer is the one without the rule.
+    if scene == "wall":
+        img, truth = butt_joint(**dict(G, plate_a=200.0, plate_b=195.0, table=70.0, wall=6.0, wall_level=130.0))
+    else:
+        img, truth = butt_joint(**dict(G, plate_a=200.0, plate_b=195.0, table=70.0))
+        x_end, y = truth["swp"]
+        img[int(y - 62) : int(y - 2), int(x_end) + 1 : int(x_end) + 13] = 200
+    with_rule, without = _analysed_with_and_without_the_rule(img, monkeypatch)
+    assert (with_rule.ok, with_rule.swp_px, with_rule.initial_px) == (without.ok, without.swp_px, without.initial_px)
