@@ -13,12 +13,13 @@ torch towards the work, tool x along the travel direction).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .geometry import Pose
-from .stereo.seam import resample
+from .stereo.seam import arc_length, resample
 from .torch import SeamFrame, torch_pose
 
 CONVENTION = "Yaskawa X Y Z Rx Ry Rz (mm, deg), R = Rz(rz) Ry(ry) Rx(rx) about the fixed base axes"
@@ -76,23 +77,51 @@ def build(seam, settings, base_from_camera: np.ndarray | None = None) -> SeamPat
     SeamPathError when the seam was refused or gives more than ``max_points`` points."""
     if not seam.ok:
         raise SeamPathError(seam.reason)
+    if not all(v is not None and np.all(np.isfinite(v)) for v in (seam.points_mm, seam.travel, seam.normal,
+                                                                   seam.reference)):
+        raise SeamPathError("the measured seam has non-finite points or directions")
     T = np.eye(4) if base_from_camera is None else np.asarray(base_from_camera, float)
     pts, travel, normal, reference = _to_frame(T, seam)
     spacing = float(settings.spacing_mm)
-    resampled, poor = resample(pts, spacing, seam.poorly_determined)
-    if len(resampled) > settings.max_points:
-        raise SeamPathError(f"the seam gives {len(resampled)} points at seam.spacing_mm {spacing:g} "
+    # counted before resampling: a seam measured far off would be millions of points
+    count = resampled_count(pts, spacing)
+    if count > settings.max_points:
+        raise SeamPathError(f"the seam gives {count} points at seam.spacing_mm {spacing:g} "
                             f"(max {settings.max_points}): raise seam.spacing_mm")
-    # the torch reference: a lap / tee's bisector replaces the normal in the torch frame
-    swp = SeamFrame.build(resampled[0], travel, normal)
-    ref_frame = SeamFrame.build(resampled[0], travel, reference)
+    resampled, poor = resample(pts, spacing, seam.poorly_determined)
+    try:
+        # the torch reference: a lap / tee's bisector replaces the normal in the torch frame
+        swp = SeamFrame.build(resampled[0], travel, normal)
+        ref_frame = SeamFrame.build(resampled[0], travel, reference)
+    except ValueError:
+        raise SeamPathError("the seam's travel direction at the SWP is zero or along the surface normal") from None
     work, trav = float(settings.work_angle_deg), float(settings.travel_angle_deg)
+    points = _points(resampled, poor, travel, reference, work, trav)
+    return SeamPath("camera" if base_from_camera is None else "base", swp, ref_frame.normal,
+                    torch_pose(ref_frame, work, trav), points, spacing, seam.stepped, work, trav)
+
+
+def resampled_count(points: np.ndarray, spacing_mm: float) -> int:
+    """How many points :func:`swpd.stereo.seam.resample` gives, without making them."""
+    total = float(arc_length(points)[-1])
+    if total <= 0 or not math.isfinite(total):
+        return 1
+    n = math.floor(total / spacing_mm)
+    return n + 1 + int(total - n * spacing_mm > 1e-6)
+
+
+def _points(resampled, poor, travel, reference, work: float, trav: float) -> list[SeamPoint]:
+    """The seam frame and torch pose at each resampled point; SeamPathError where the seam
+    turns back on itself (no travel direction there)."""
     # the travel direction at each point from its neighbours; the SWP's is the measured one
     along = np.gradient(resampled, axis=0) if len(resampled) > 1 else travel[None]
     along[0] = travel
     points = []
-    for p, d, flag in zip(resampled, along, poor, strict=True):
-        f = SeamFrame.build(p, d, reference)
+    for i, (p, d, flag) in enumerate(zip(resampled, along, poor, strict=True)):
+        try:
+            f = SeamFrame.build(p, d, reference)
+        except ValueError:
+            raise SeamPathError(f"the seam has no travel direction at point {i + 1} (it turns back on itself, "
+                                "or runs along the torch reference)") from None
         points.append(SeamPoint(f, torch_pose(f, work, trav), bool(flag)))
-    return SeamPath("camera" if base_from_camera is None else "base", swp, ref_frame.normal,
-                    torch_pose(ref_frame, work, trav), points, spacing, seam.stepped, work, trav)
+    return points
