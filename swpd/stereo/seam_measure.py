@@ -116,14 +116,15 @@ def _anchors(calib, rect, det_l, det_r) -> list[tuple[np.ndarray, float]]:
     return out
 
 
-def _fit_side(lr, rr, rect, seam_r, anchors, side: int, band_width_px: float,
+def _fit_side(pyramid, rect, seam_r, anchors, side: int, band_width_px: float,
               flat: bool = False) -> SideSurface | None:
-    """One side's surfaces; ``flat``: the plane model only (a V-groove's top plates)."""
+    """One side's surfaces (``pyramid``: the rectified pair's :func:`surface.align_pyramid`);
+    ``flat``: the plane model only (a V-groove's top plates)."""
     win = _surface.side_window(rect, seam_r, 0, len(seam_r) - 1, side, band_width_px)
     along = seam_r[min(5, len(seam_r) - 1)] - seam_r[0]
 
     def fit(quadratic: bool, pinned: bool):
-        f = _surface.align_disparity(lr, rr, win.pixels, seam_r[0], along, anchors, quadratic, pinned)
+        f = _surface.align_on_pyramid(pyramid, win.pixels, seam_r[0], along, anchors, quadratic, pinned)
         return f if f is not None and f.converged and f.rms <= MAX_ALIGN_RMS else None
 
     free = fit(False, False)
@@ -147,7 +148,10 @@ def _side_surfaces(calib, left_img, right_img, line: _seam.CentreLine, det_l, de
     seam_r = _surface.to_rectified(calib, rect, line.points)
     anchors = _anchors(calib, rect, det_l, det_r)
     width = _band_width_px(det_l)
-    sides = [_fit_side(lr, rr, rect, seam_r, anchors, side, width, flat) for side in (1, -1)]
+    # (blurred once for the pair: the six fits' blurs of the whole rectified images were a
+    # quarter of measure_seam's time)
+    pyramid = _surface.align_pyramid(lr, rr)
+    sides = [_fit_side(pyramid, rect, seam_r, anchors, side, width, flat) for side in (1, -1)]
     return [s for s in sides if s is not None], rect, seam_r
 
 
@@ -187,6 +191,9 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     if not det_l.seam_px or not det_r.seam_px:
         return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False,
                       "no seam line in one of the images")
+    doubt = _input_doubt(calib, left_img, right_img, det_l, det_r)
+    if doubt:
+        return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False, doubt)
     left_img, right_img = _grey(left_img), _grey(right_img)
     left = _seam.refine_centreline(left_img, det_l.seam_px, _band_width_px(det_l), det_l.swp_px)
     right = _seam.refine_centreline(right_img, det_r.seam_px, _band_width_px(det_r), det_r.swp_px)
@@ -231,6 +238,22 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     if travel is None:
         reason = "too few seam points to give the travel direction"
     return Seam3D(points, poor, crossing, match.point_mm, travel, normal, reference, stepped, reason)
+
+
+def _input_doubt(calib, left_img, right_img, det_l, det_r) -> str:
+    """Why the pair and its detections cannot be measured as they are ("" when they can): the
+    images of another size than the calibration's (its rectification would not fit them), a
+    detection's points not finite, or its SWP outside its image."""
+    w, h = (int(v) for v in calib.image_size)
+    for name, img, det in (("left", left_img, det_l), ("right", right_img, det_r)):
+        if img.shape[:2] != (h, w):
+            return f"the {name} image is {img.shape[1]}x{img.shape[0]} but the calibration is for {w}x{h}"
+        points = [det.swp_px, det.ewp_px, *det.seam_px, *(det.corners_px or [])]
+        if det.swp_px is None or not all(p is None or np.all(np.isfinite(p)) for p in points):
+            return f"the {name} image's detection has no SWP or points that are not finite"
+        if not (0 <= det.swp_px[0] < w and 0 <= det.swp_px[1] < h):
+            return f"the {name} image's SWP {tuple(round(float(v), 1) for v in det.swp_px)} is outside the image"
+    return ""
 
 
 def _frame_from_end_edge(calib, left_img, right_img, det_l, det_r, left, right, surface_doubt: str) -> Seam3D:

@@ -26,6 +26,9 @@ END_REACH_PX = 8.0
 RECTIFIED_SCALE = 1.5
 #: Coarse-to-fine alignment: (Gaussian sigma px, Gauss-Newton iterations).
 ALIGN_PYRAMID = ((4.0, 10), (2.0, 15), (1.0, 15))
+#: cv2.remap takes maps of fewer than 32767 (SHRT_MAX) columns and rows: a strip's pixels are
+#: sampled in rows of at most this many (a long seam's strip has more pixels than that)
+REMAP_ROW = 4096
 
 
 @dataclass(frozen=True)
@@ -152,6 +155,28 @@ def _parametrise(axy: np.ndarray, ad: np.ndarray, centre, along, k: int, pinned:
     return _Parametrisation(base, vt[rank:].T)
 
 
+@dataclass(frozen=True)
+class AlignLevel:
+    """One level of the coarse-to-fine alignment: the blurred rectified pair and the blurred
+    right image's x gradient (the whole image: one pair's strips share them)."""
+
+    sigma: float
+    iterations: int
+    left: np.ndarray
+    right: np.ndarray
+    right_dx: np.ndarray
+
+
+def align_pyramid(left_r: np.ndarray, right_r: np.ndarray) -> list[AlignLevel]:
+    """The ALIGN_PYRAMID levels of a rectified pair."""
+    out = []
+    for sigma, iters in ALIGN_PYRAMID:
+        lb = cv2.GaussianBlur(left_r, (0, 0), sigma)
+        rb = cv2.GaussianBlur(right_r, (0, 0), sigma)
+        out.append(AlignLevel(sigma, iters, lb, rb, cv2.Sobel(rb, cv2.CV_32F, 1, 0, ksize=3) / 8.0))
+    return out
+
+
 def align_disparity(left_r: np.ndarray, right_r: np.ndarray, pixels: np.ndarray, centre, along,
                     anchors: list[tuple[np.ndarray, float]], quadratic: bool = False,
                     pinned: bool = False) -> DisparitySurface | None:
@@ -167,6 +192,14 @@ def align_disparity(left_r: np.ndarray, right_r: np.ndarray, pixels: np.ndarray,
     precise than what the plates' faint texture gives along the seam). None for fewer than 200
     pixels.
     """
+    return align_on_pyramid(align_pyramid(left_r, right_r), pixels, centre, along, anchors, quadratic, pinned)
+
+
+def align_on_pyramid(pyramid: list[AlignLevel], pixels: np.ndarray, centre, along,
+                     anchors: list[tuple[np.ndarray, float]], quadratic: bool = False,
+                     pinned: bool = False) -> DisparitySurface | None:
+    """:func:`align_disparity` on a pair's :func:`align_pyramid` (several strips of one pair
+    share it)."""
     if len(pixels) < 200:
         return None
     centre = np.asarray(centre, float)
@@ -183,14 +216,11 @@ def align_disparity(left_r: np.ndarray, right_r: np.ndarray, pixels: np.ndarray,
     x = pixels[:, 0].astype(np.float32)
     y = pixels[:, 1].astype(np.float32)
     Bz = B @ par.free_basis
-    for sigma, iters in ALIGN_PYRAMID:
-        lb = cv2.GaussianBlur(left_r, (0, 0), sigma)
-        rb = cv2.GaussianBlur(right_r, (0, 0), sigma)
-        gx = cv2.Sobel(rb, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-        lv = cv2.remap(lb, x[None], y[None], cv2.INTER_LINEAR)[0].astype(np.float64)
-        for _ in range(iters):
+    for level in pyramid:
+        lv = _sample(level.left, x, y)
+        for _ in range(level.iterations):
             coeffs = par.base + par.free_basis @ z
-            step, rms = _gauss_newton_step(lv, rb, gx, x, y, B, Bz, coeffs)
+            step, rms = _gauss_newton_step(lv, level.right, level.right_dx, x, y, B, Bz, coeffs)
             z = z + step
             ok = bool(np.all(np.abs(step) < 1e-3))
             if ok:
@@ -199,10 +229,20 @@ def align_disparity(left_r: np.ndarray, right_r: np.ndarray, pixels: np.ndarray,
     return DisparitySurface(coeffs, centre, along, rms, len(pixels), ok and bool(np.all(np.isfinite(coeffs))))
 
 
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples (N,) of ``img`` at float32 points ``x``, ``y`` (N,), 0 outside it."""
+    n = len(x)
+    if n <= REMAP_ROW:
+        return cv2.remap(img, x[None], y[None], cv2.INTER_LINEAR)[0].astype(np.float64)
+    rows = -(-n // REMAP_ROW)
+    grid = [np.pad(v, (0, rows * REMAP_ROW - n)).reshape(rows, REMAP_ROW) for v in (x, y)]
+    return cv2.remap(img, grid[0], grid[1], cv2.INTER_LINEAR).reshape(-1)[:n].astype(np.float64)
+
+
 def _gauss_newton_step(lv, rb, gx, x, y, B, Bz, coeffs) -> tuple[np.ndarray, float]:
     xr = (x - (B @ coeffs)).astype(np.float32)
-    rv = cv2.remap(rb, xr[None], y[None], cv2.INTER_LINEAR)[0].astype(np.float64)
-    rg = cv2.remap(gx, xr[None], y[None], cv2.INTER_LINEAR)[0].astype(np.float64)
+    rv = _sample(rb, xr, y)
+    rg = _sample(gx, xr, y)
     # gain, offset and a brightness ramp along and across the strip: the two views see a
     # curved or glossy plate's shading differently
     A = np.column_stack([rv, np.ones_like(rv), B[:, 1], B[:, 2]])
