@@ -243,7 +243,7 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
 def _input_doubt(calib, left_img, right_img, det_l, det_r) -> str:
     """Why the pair and its detections cannot be measured as they are ("" when they can): the
     images of another size than the calibration's (its rectification would not fit them), a
-    detection's points not finite, or its SWP outside its image."""
+    detection's points not finite, its SWP outside its image or its seam line not starting there."""
     w, h = (int(v) for v in calib.image_size)
     for name, img, det in (("left", left_img, det_l), ("right", right_img, det_r)):
         if img.shape[:2] != (h, w):
@@ -253,6 +253,12 @@ def _input_doubt(calib, left_img, right_img, det_l, det_r) -> str:
             return f"the {name} image's detection has no SWP or points that are not finite"
         if not (0 <= det.swp_px[0] < w and 0 <= det.swp_px[1] < h):
             return f"the {name} image's SWP {tuple(round(float(v), 1) for v in det.swp_px)} is outside the image"
+        # the detector's seam line starts at the SWP (within 15 px on every found pair swept);
+        # one that starts elsewhere (reversed: from the EWP) was measured doubled back on itself
+        gap = float(np.hypot(*np.subtract(det.seam_px[0], det.swp_px)))
+        if gap > _seam.START_DROP_PX:
+            return (f"the {name} image's seam line starts {gap:.0f} px from its SWP (max "
+                    f"{_seam.START_DROP_PX:g}): it is not the SWP's seam")
     return ""
 
 

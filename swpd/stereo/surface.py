@@ -28,7 +28,7 @@ RECTIFIED_SCALE = 1.5
 ALIGN_PYRAMID = ((4.0, 10), (2.0, 15), (1.0, 15))
 #: cv2.remap takes maps of fewer than 32767 (SHRT_MAX) columns and rows: a strip's pixels are
 #: sampled in rows of at most this many (a long seam's strip has more pixels than that)
-REMAP_ROW = 4096
+REMAP_ROW = 32766
 
 
 @dataclass(frozen=True)
