@@ -104,14 +104,16 @@ def _shifted(det, dx):
 @pytest.mark.slow
 @pytest.mark.parametrize("change, match", [
     # cv2.remap raised: the lead-in from an SWP far outside made a strip of > 32767 pixels
-    (lambda l, r, dl, dr: (l, r, _shifted(dl, 5000), _shifted(dr, 5000)), "outside the image"),
+    (lambda left, right, dl, dr: (left, right, _shifted(dl, 5000), _shifted(dr, 5000)), "outside the image"),
     # numpy's lstsq raised (SVD did not converge) on the NaN anchor
-    (lambda l, r, dl, dr: (l, r, dataclasses.replace(dl, ewp_px=(float("nan"), 1.0)), dr), "not finite"),
+    (lambda left, right, dl, dr: (left, right, dataclasses.replace(dl, ewp_px=(float("nan"), 1.0)), dr),
+     "not finite"),
     # a seam line from the EWP: measured doubled back (a path of twice the seam's points)
-    (lambda l, r, dl, dr: (l, r, dataclasses.replace(dl, seam_px=dl.seam_px[::-1]), dr), "seam line starts"),
+    (lambda left, right, dl, dr: (left, right, dataclasses.replace(dl, seam_px=dl.seam_px[::-1]), dr),
+     "seam line starts"),
     # measured as it was: a calibration's rectification for another image size (half-size
     # images were refused only by chance, padded ones measured)
-    (lambda l, r, dl, dr: (np.pad(l, ((0, 100), (0, 100))), np.pad(r, ((0, 100), (0, 100))), dl, dr),
+    (lambda left, right, dl, dr: (np.pad(left, 100), np.pad(right, 100), dl, dr),
      "but the calibration is for 768x576"),
 ])
 def test_measure_seam_refuses_detections_it_cannot_measure(calib, line_pair, change, match):
