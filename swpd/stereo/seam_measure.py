@@ -55,6 +55,10 @@ MAX_ANCHOR_MISS_PX = 0.6
 MAX_ANCHOR_MISS_GROOVE_PX = 1.2
 #: The image step along the SWP's tangent lifted onto the surface for the 3D tangent (px).
 LIFT_STEP_PX = 4.0
+#: A seam line reaching further than this outside its image is refused (px): the detector's stay
+#: within ~1 px of it on every pair swept, and the refinement's straight lead-in from the SWP
+#: (a point every 2 px) to a point far outside grew without bound (it hung measure_seam).
+MAX_SEAM_OUTSIDE_PX = 24.0
 
 
 @dataclass(frozen=True)
@@ -243,7 +247,8 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
 def _input_doubt(calib, left_img, right_img, det_l, det_r) -> str:
     """Why the pair and its detections cannot be measured as they are ("" when they can): the
     images of another size than the calibration's (its rectification would not fit them), a
-    detection's points not finite, its SWP outside its image or its seam line not starting there."""
+    detection's points not finite, its SWP outside its image, its seam line not starting there
+    or reaching far outside the image."""
     w, h = (int(v) for v in calib.image_size)
     for name, img, det in (("left", left_img, det_l), ("right", right_img, det_r)):
         if img.shape[:2] != (h, w):
@@ -253,6 +258,9 @@ def _input_doubt(calib, left_img, right_img, det_l, det_r) -> str:
             return f"the {name} image's detection has no SWP or points that are not finite"
         if not (0 <= det.swp_px[0] < w and 0 <= det.swp_px[1] < h):
             return f"the {name} image's SWP {tuple(round(float(v), 1) for v in det.swp_px)} is outside the image"
+        seam = np.asarray(det.seam_px, float).reshape(-1, 2)
+        if np.any(seam < -MAX_SEAM_OUTSIDE_PX) or np.any(seam >= np.array([w, h]) + MAX_SEAM_OUTSIDE_PX):
+            return f"the {name} image's seam line reaches more than {MAX_SEAM_OUTSIDE_PX:g} px outside the image"
         # the detector's seam line starts at the SWP (within 15 px on every found pair swept);
         # one that starts elsewhere (reversed: from the EWP) was measured doubled back on itself
         gap = float(np.hypot(*np.subtract(det.seam_px[0], det.swp_px)))

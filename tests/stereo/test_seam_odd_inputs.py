@@ -132,3 +132,25 @@ def test_measure_seam_still_measures_the_unchanged_pair(calib, line_pair):
 
     m = seam_measure.measure_seam(calib, *line_pair)
     assert m.ok, m.reason
+
+
+@pytest.mark.slow
+def test_measure_seam_refuses_a_seam_line_reaching_far_outside_the_image(calib, line_pair):
+    # the lead-in from the SWP to the seam line's next point beyond START_DROP_PX was a point
+    # every 2 px: to one at (1e7, 1e7) millions of samples, each refined (at 1e9, 1e9 GBs)
+    import threading
+
+    from swpd.stereo import seam_measure
+
+    left, right, dl, dr = line_pair
+    far = dataclasses.replace(dl, seam_px=[dl.seam_px[0], (1e7, 1e7)])
+    result = {}
+
+    def measure():
+        result["seam"] = seam_measure.measure_seam(calib, left, right, far, dr)
+
+    th = threading.Thread(target=measure, daemon=True)
+    th.start()
+    th.join(timeout=30)
+    assert not th.is_alive(), "measure_seam did not end"
+    assert "outside the image" in result["seam"].reason
