@@ -33,6 +33,7 @@ import numpy as np
 
 from . import seam as _seam
 from . import seam_edge as _seam_edge
+from . import seam_inputs as _seam_inputs
 from . import surface as _surface
 from . import triangulate as _triangulate
 
@@ -55,10 +56,6 @@ MAX_ANCHOR_MISS_PX = 0.6
 MAX_ANCHOR_MISS_GROOVE_PX = 1.2
 #: The image step along the SWP's tangent lifted onto the surface for the 3D tangent (px).
 LIFT_STEP_PX = 4.0
-#: A seam line reaching further than this outside its image is refused (px): the detector's stay
-#: within ~1 px of it on every pair swept, and the refinement's straight lead-in from the SWP
-#: (a point every 2 px) to a point far outside grew without bound (it hung measure_seam).
-MAX_SEAM_OUTSIDE_PX = 24.0
 
 
 @dataclass(frozen=True)
@@ -195,7 +192,7 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     if not det_l.seam_px or not det_r.seam_px:
         return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False,
                       "no seam line in one of the images")
-    doubt = _input_doubt(calib, left_img, right_img, det_l, det_r)
+    doubt = _seam_inputs.input_doubt(calib, left_img, right_img, det_l, det_r)
     if doubt:
         return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False, doubt)
     left_img, right_img = _grey(left_img), _grey(right_img)
@@ -242,32 +239,6 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     if travel is None:
         reason = "too few seam points to give the travel direction"
     return Seam3D(points, poor, crossing, match.point_mm, travel, normal, reference, stepped, reason)
-
-
-def _input_doubt(calib, left_img, right_img, det_l, det_r) -> str:
-    """Why the pair and its detections cannot be measured as they are ("" when they can): the
-    images of another size than the calibration's (its rectification would not fit them), a
-    detection's points not finite, its SWP outside its image, its seam line not starting there
-    or reaching far outside the image."""
-    w, h = (int(v) for v in calib.image_size)
-    for name, img, det in (("left", left_img, det_l), ("right", right_img, det_r)):
-        if img.shape[:2] != (h, w):
-            return f"the {name} image is {img.shape[1]}x{img.shape[0]} but the calibration is for {w}x{h}"
-        points = [det.swp_px, det.ewp_px, *det.seam_px, *(det.corners_px or [])]
-        if det.swp_px is None or not all(p is None or np.all(np.isfinite(p)) for p in points):
-            return f"the {name} image's detection has no SWP or points that are not finite"
-        if not (0 <= det.swp_px[0] < w and 0 <= det.swp_px[1] < h):
-            return f"the {name} image's SWP {tuple(round(float(v), 1) for v in det.swp_px)} is outside the image"
-        seam = np.asarray(det.seam_px, float).reshape(-1, 2)
-        if np.any(seam < -MAX_SEAM_OUTSIDE_PX) or np.any(seam >= np.array([w, h]) + MAX_SEAM_OUTSIDE_PX):
-            return f"the {name} image's seam line reaches more than {MAX_SEAM_OUTSIDE_PX:g} px outside the image"
-        # the detector's seam line starts at the SWP (within 15 px on every found pair swept);
-        # one that starts elsewhere (reversed: from the EWP) was measured doubled back on itself
-        gap = float(np.hypot(*np.subtract(det.seam_px[0], det.swp_px)))
-        if gap > _seam.START_DROP_PX:
-            return (f"the {name} image's seam line starts {gap:.0f} px from its SWP (max "
-                    f"{_seam.START_DROP_PX:g}): it is not the SWP's seam")
-    return ""
 
 
 def _frame_from_end_edge(calib, left_img, right_img, det_l, det_r, left, right, surface_doubt: str) -> Seam3D:

@@ -108,6 +108,10 @@ def _shifted(det, dx):
     # numpy's lstsq raised (SVD did not converge) on the NaN anchor
     (lambda left, right, dl, dr: (left, right, dataclasses.replace(dl, ewp_px=(float("nan"), 1.0)), dr),
      "not finite"),
+    # an EWP far outside: its anchor pinned the plates' surface to nonsense (outside case_008,
+    # 009, 020 gave a path)
+    (lambda left, right, dl, dr: (left, right, dataclasses.replace(dl, ewp_px=(1e7, 1e7)), dr),
+     "EWP (10000000.0, 10000000.0) is outside the image"),
     # a seam line from the EWP: measured doubled back (a path of twice the seam's points)
     (lambda left, right, dl, dr: (left, right, dataclasses.replace(dl, seam_px=dl.seam_px[::-1]), dr),
      "seam line starts"),
