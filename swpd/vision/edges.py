@@ -93,18 +93,25 @@ def link_chains(edges: np.ndarray, min_points: int = 3) -> list[np.ndarray]:
         else:
             # a contour walks a one-pixel-wide chain out and back: start it at a turning point
             # (c[i - 1] == c[i + 1]) and keep each pixel's first visit
-            same = np.roll(c, 1, axis=0) == np.roll(c, -1, axis=0)
+            # (c[i - 1] and c[i + 1] as np.roll's two shifted copies, without its wrapper)
+            same = np.concatenate((c[-1:], c[:-1])) == np.concatenate((c[1:], c[:1]))
             turn = np.flatnonzero(same[:, 0] & same[:, 1])
             if len(turn):
                 t0 = int(turn[0])
                 c = np.concatenate((c[t0:], c[:t0]))
             ids = c[:, 1].astype(np.int64) * width + c[:, 0]
-            _, first = np.unique(ids, return_index=True)
+            # each pixel's first visit: the first of each run of equal ids in a stable sort
+            # (np.unique's return_index, without its wrapper)
+            order = np.argsort(ids, kind="stable")
+            sid = ids[order]
+            head = np.ones(len(c), dtype=bool)
+            head[1:] = sid[1:] != sid[:-1]
             keep = np.zeros(len(c), dtype=bool)
-            keep[first] = True
+            keep[order[head]] = True
             keep &= ~seen[c[:, 1], c[:, 0]]
             # split into runs of kept, mutually adjacent points
-            step = np.abs(np.diff(c, axis=0)).max(axis=1) if len(c) > 1 else np.zeros(0, int)
+            # (np.diff and ndarray.max without their wrappers: the same integer steps)
+            step = np.maximum.reduce(np.abs(c[1:] - c[:-1]), axis=1) if len(c) > 1 else np.zeros(0, int)
             brk = np.ones(len(c), dtype=bool)
             brk[1:] = (~keep[1:]) | (~keep[:-1]) | (step > 1)
             starts = np.flatnonzero(brk & keep)
@@ -128,14 +135,21 @@ def orient_chain(chain: np.ndarray, grey: np.ndarray, offset: float = 2.0) -> np
     p = np.asarray(chain, dtype=np.float64)
     if len(p) < 3:
         return np.asarray(chain)
-    d = np.gradient(p, axis=0)
-    nrm = np.linalg.norm(d, axis=1, keepdims=True)
+    # np.gradient(p, axis=0) (central differences, one-sided at the ends) and np.linalg.norm
+    # along axis 1: their operations, without their wrappers
+    d = np.empty_like(p)
+    d[1:-1] = (p[2:] - p[:-2]) / 2.0
+    d[0] = (p[1] - p[0]) / 1.0
+    d[-1] = (p[-1] - p[-2]) / 1.0
+    nrm = np.sqrt(np.add.reduce(d * d, axis=1, keepdims=True))
     d = d / np.maximum(nrm, 1e-9)
-    right = np.stack([-d[:, 1], d[:, 0]], axis=1)  # display-right of the walking direction
+    right = np.empty_like(d)  # display-right of the walking direction
+    right[:, 0], right[:, 1] = -d[:, 1], d[:, 0]
     h, w = grey.shape[:2]
     lim = np.array([w - 1, h - 1])
-    a = np.minimum(np.maximum(np.round(p + offset * right), 0), lim).astype(int)  # (np.clip's pixels)
-    b = np.minimum(np.maximum(np.round(p - offset * right), 0), lim).astype(int)
+    # (np.clip's pixels; np.rint = np.round on floats)
+    a = np.minimum(np.maximum(np.rint(p + offset * right), 0), lim).astype(int)
+    b = np.minimum(np.maximum(np.rint(p - offset * right), 0), lim).astype(int)
     diff = grey[a[:, 1], a[:, 0]].astype(float) - grey[b[:, 1], b[:, 0]].astype(float)
     return np.asarray(chain) if diff.sum() >= 0 else np.asarray(chain)[::-1].copy()
 
@@ -175,8 +189,8 @@ def coverage_gap(edges: np.ndarray, points: np.ndarray, step_px: float, tol_px: 
         e = (np.asarray(edges) > 0).astype(np.uint8)
         dist = cv2.distanceTransform(1 - e, cv2.DIST_L2, 3)
     h, w = dist.shape
-    xi = np.round(pts[:, 0]).astype(int)
-    yi = np.round(pts[:, 1]).astype(int)
+    xi = np.rint(pts[:, 0]).astype(int)  # (= np.round on floats, without its wrapper)
+    yi = np.rint(pts[:, 1]).astype(int)
     inside = (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
     covered = np.zeros(len(pts), dtype=bool)
     covered[inside] = dist[yi[inside], xi[inside]] <= tol_px

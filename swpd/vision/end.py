@@ -785,7 +785,7 @@ def _boundary_lines(bcurves: dict, o, u, nrm):
         sg, tu = _local(pts, o, u, nrm)
         if tu.max() - tu.min() < 1e-6:  # np.ptp
             return None
-        b1, b0 = np.polyfit(tu, sg, 1)
+        b1, b0 = _fit.line_polyfit(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     return beta
 

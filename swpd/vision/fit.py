@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,7 +94,7 @@ class Curve:
 
     def sample(self, s0: float, s1: float, step: float = 0.5) -> np.ndarray:
         n = max(2, int(np.ceil(abs(s1 - s0) / step)) + 1)
-        return self.point_at(np.linspace(s0, s1, n))
+        return self.point_at(linspace(s0, s1, n))
 
 
 def horner(coeffs: np.ndarray, x):
@@ -103,6 +104,55 @@ def horner(coeffs: np.ndarray, x):
     y = x * 0.0 + coeffs[0]
     for c in coeffs[1:]:
         y = y * x + c
+    return y
+
+
+def vander(x: np.ndarray, n: int) -> np.ndarray:
+    """np.vander(x, n) of a float64 1-D array: the same powers, by the same multiply.accumulate
+    (its wrapper's checks and dtype promotion cost more than the powers on the short fits here)."""
+    v = np.empty((x.shape[0], n))
+    tmp = v[:, ::-1]
+    if n > 0:
+        tmp[:, 0] = 1
+    if n > 1:
+        tmp[:, 1:] = x[:, None]
+        np.multiply.accumulate(tmp[:, 1:], out=tmp[:, 1:], axis=1)
+    return v
+
+
+def line_polyfit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(slope, intercept) = np.polyfit(x, y, 1) of two float64 1-D arrays: its operations in its
+    order (the scaled Vandermonde matrix, np.linalg.lstsq with its rcond), without its checks."""
+    x, y = x + 0.0, y + 0.0  # (as np.polyfit: -0.0 -> 0.0, which LAPACK's reflections tell apart)
+    lhs = vander(x, 2)
+    scale = np.sqrt((lhs * lhs).sum(axis=0))
+    lhs /= scale
+    c, _, rank, _ = np.linalg.lstsq(lhs, y, len(x) * _EPS)
+    if rank != 2:
+        warnings.warn("Polyfit may be poorly conditioned", np.exceptions.RankWarning, stacklevel=2)
+    c = c / scale
+    return c[0], c[1]
+
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def linspace(start: float, stop: float, num: int) -> np.ndarray:
+    """np.linspace(start, stop, num) of two real scalars and num >= 2: its operations in its
+    order (arange times the step, plus the start, the last sample set to ``stop``), without its
+    wrapper's conversions."""
+    start, stop = float(start), float(stop)
+    delta = stop - start
+    div = num - 1
+    y = np.arange(0, num, dtype=np.float64)
+    step = delta / div
+    if step == 0:  # (denormal steps: numpy's gh-5437 branch)
+        y /= div
+        y *= delta
+    else:
+        y *= step
+    y += start
+    y[-1] = stop
     return y
 
 
@@ -226,15 +276,15 @@ def fit_curve(
         if m < 3:
             return None
         si = s[inl]
-        span = si.max() - si.min()  # = np.ptp
+        span = _MAX(si) - _MIN(si)  # = np.ptp (the reductions without ndarray.max's wrapper)
         deg = int(min(degree, max(0, m // 4 - 1), 1 if span < 6 else degree))
         deg = max(deg, 0)
         # centred, scaled abscissa keeps the normal equations well conditioned
         sc = max(span / 2, 1.0)
-        sm = si.mean()
+        sm = _ADD(si) / m  # = si.mean() (its sum, divided by the count)
         x = (si - sm) / sc
         ww = np.sqrt(w[inl])
-        V = np.vander(x, deg + 1)
+        V = vander(x, deg + 1)
         Vw = V * ww[:, None]
         # normal equations A = (B^T B)^-1 B^T Y (eq. 1), well conditioned on the scaled abscissa;
         # a singular system (too few distinct abscissae) -> least squares
@@ -249,16 +299,21 @@ def fit_curve(
         sigma = 1.4826 * fast_median(np.abs(ri - fast_median(ri))) if m > 3 else float(np.std(ri))
         tol = max(reject * sigma, min_tol_px)
         new = good & (np.abs(r) <= tol)
-        if np.array_equal(new, inl):
+        if (new == inl).all():  # = np.array_equal (the same shapes)
             break
         inl = new
-    n_in = int(inl.sum())
+    n_in = int(np.count_nonzero(inl))
     if n_in < 3:
         return None
     ri = r[inl]  # r is the last fit's residual: (t - f((s - s_mean) / s_scale))
-    rms = float(np.sqrt(np.mean(ri**2)))
+    rms = math.sqrt(_ADD(ri**2) / n_in)  # = np.sqrt(np.mean(ri**2)) (both correctly rounded)
     si = s[inl]
-    return Curve(o, u, coeffs, (float(si.min()), float(si.max())), rms, n_in, inl, float(s_mean), float(s_scale))
+    return Curve(o, u, coeffs, (float(_MIN(si)), float(_MAX(si))), rms, n_in, inl, float(s_mean), float(s_scale))
+
+
+#: 1-D reductions as ufunc methods: the same reductions as ndarray.max / min / sum without
+#: their Python wrappers (a few of each per fit iteration)
+_MAX, _MIN, _ADD = np.maximum.reduce, np.minimum.reduce, np.add.reduce
 
 
 def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: float = 0.5) -> np.ndarray | None:
@@ -276,7 +331,7 @@ def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: flo
         return c2.residuals(xy.reshape(-1, 2))
 
     n = max(3, int(np.ceil((s1_hi - s1_lo) / step)) + 1)
-    ss = np.linspace(s1_lo, s1_hi, n)
+    ss = linspace(s1_lo, s1_hi, n)
     gv = g(ss)
     sc = np.flatnonzero(np.sign(gv[:-1]) * np.sign(gv[1:]) <= 0)
     if len(sc) == 0:
