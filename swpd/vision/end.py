@@ -190,12 +190,14 @@ def _crossing_chain(ch, o, u, nrm, hw, side):
     if tt.max() - tt.min() < 5.0:  # np.ptp
         return None
     # a crossing edge runs mostly across the seam direction
-    A = np.vstack([tt, np.ones_like(tt)]).T
+    A = np.empty((2, len(tt)))  # = np.vstack([tt, np.ones_like(tt)]).T (the same values and layout)
+    A[0], A[1] = tt, 1.0
+    A = A.T
     coef = np.linalg.lstsq(A, ss, rcond=None)[0]
     if abs(coef[0]) > 2.5:
         return _NOT_STRAIGHT
     resid = ss - A @ coef
-    if np.sqrt(np.mean(resid**2)) > 2.5:
+    if math.sqrt(np.add.reduce(resid**2) / len(resid)) > 2.5:  # = np.sqrt(np.mean(resid**2))
         return _NOT_STRAIGHT
     sig0 = float(coef[0] * (hw + 1.0) + coef[1])
     return sig0, ch[m]
@@ -336,7 +338,8 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
     if isinstance(found, str):
         return _End(False, found)
     boundary, bcurves = found
-    sig_b = float(np.mean([boundary[s][0] for s in boundary]))
+    sigs = [boundary[s][0] for s in boundary]  # one or two sides: np.mean's sum and division
+    sig_b = float(sigs[0] / 1 if len(sigs) == 1 else (sigs[0] + sigs[1]) / 2)
     exy = _seam_edge_pixels(edges, chains_cache, seam, fine, grey.shape)
     s_b = s_end + sig_b
     edge_curves = _seam_edge_curves(exy, cv, s_b, s_in, hw, settings)
@@ -676,9 +679,10 @@ class _TopEdgeFits:
         beta, prof = self.beta, self.prof
         res, plain = {}, {}
         masks, deltas, masks_wide = {}, {}, {}
+        off = tu - prof.centre(sg)  # (the band centre's offset, the same for both sides)
         for side in sides:
             b0, b1 = beta[side]
-            rel = (tu - prof.centre(sg)) * side
+            rel = off * side
             m = (rel >= self.edges_off) & (rel <= self.edges_off + across) & (side * tu > 0)
             delta = sg - (b0 + b1 * tu)
             m &= delta >= -TOP_EDGE_IN_PX
@@ -965,5 +969,8 @@ def _top_edge_jog(edges: "_TopEdgeFits", patch, res: dict) -> float:
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:
     v = np.asarray(vals, np.float64)
-    d = np.diff(v)
-    return float(1.4826 * _fit.fast_median(np.abs(d - _fit.fast_median(d))) / np.sqrt(2)) + 0.5
+    d = v[1:] - v[:-1]  # = np.diff(v)
+    return float(1.4826 * _fit.fast_median(np.abs(d - _fit.fast_median(d))) / _SQRT2) + 0.5
+
+
+_SQRT2 = math.sqrt(2.0)  # (= np.sqrt(2): both correctly rounded)

@@ -224,8 +224,8 @@ def fast_quantile(x: np.ndarray, q: float) -> float:
 
 
 def _principal_frame(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    sw = w.sum()
-    mu = (p * w[:, None]).sum(axis=0) / sw
+    sw = _ADD(w)  # (= w.sum() and .sum(axis=0), without the method's wrapper)
+    mu = _ADD(p * w[:, None], axis=0) / sw
     d = p - mu
     cov = (d * w[:, None]).T @ d / sw
     evals, evecs = np.linalg.eigh(cov)
