@@ -50,7 +50,7 @@ def _edge_offsets(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, plate
     """Per sample of ``line``: the edge's offset along ``u_out`` and whether the edge is seen."""
     h, w = grey_f.shape
     offs = np.arange(-TRACK_HALF_WIDTH_PX, TRACK_HALF_WIDTH_PX + 0.5, 1.0)
-    pts = np.round(line[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int)
+    pts = np.rint(line[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int)
     inside = np.all((pts >= 0) & (pts <= np.array([w - 1, h - 1])), axis=(1, 2))
     pts = np.clip(pts, 0, np.array([w - 1, h - 1]))
     p = (grey_f[pts[..., 1], pts[..., 0]].astype(np.float64) - plate) / (beyond - plate)
@@ -122,6 +122,6 @@ def inside_count(shape, *point_sets: np.ndarray) -> int:
 
 def smoothed_levels(grey_f: np.ndarray, points: np.ndarray) -> np.ndarray:
     """The grey levels at ``points`` (rounded to pixels), a 3-sample running mean (edge padded)."""
-    ij = np.round(points).astype(int)
+    ij = np.rint(points).astype(int)
     v = grey_f[ij[:, 1], ij[:, 0]].astype(np.float64)
     return np.convolve(np.concatenate((v[:1], v, v[-1:])), np.ones(3) / 3, mode="valid")

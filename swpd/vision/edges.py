@@ -95,14 +95,14 @@ def link_chains(edges: np.ndarray, min_points: int = 3) -> list[np.ndarray]:
             # (c[i - 1] == c[i + 1]) and keep each pixel's first visit
             # (c[i - 1] and c[i + 1] as np.roll's two shifted copies, without its wrapper)
             same = np.concatenate((c[-1:], c[:-1])) == np.concatenate((c[1:], c[:1]))
-            turn = np.flatnonzero(same[:, 0] & same[:, 1])
+            turn = (same[:, 0] & same[:, 1]).nonzero()[0]  # (= np.flatnonzero of 1-D masks, here and below)
             if len(turn):
                 t0 = int(turn[0])
                 c = np.concatenate((c[t0:], c[:t0]))
             ids = c[:, 1].astype(np.int64) * width + c[:, 0]
             # each pixel's first visit: the first of each run of equal ids in a stable sort
             # (np.unique's return_index, without its wrapper)
-            order = np.argsort(ids, kind="stable")
+            order = ids.argsort(kind="stable")
             sid = ids[order]
             head = np.ones(len(c), dtype=bool)
             head[1:] = sid[1:] != sid[:-1]
@@ -114,9 +114,9 @@ def link_chains(edges: np.ndarray, min_points: int = 3) -> list[np.ndarray]:
             step = np.maximum.reduce(np.abs(c[1:] - c[:-1]), axis=1) if len(c) > 1 else np.zeros(0, int)
             brk = np.ones(len(c), dtype=bool)
             brk[1:] = (~keep[1:]) | (~keep[:-1]) | (step > 1)
-            starts = np.flatnonzero(brk & keep)
-            brk_idx = np.flatnonzero(brk)
-            pos = np.searchsorted(brk_idx, starts, side="right")
+            starts = (brk & keep).nonzero()[0]
+            brk_idx = brk.nonzero()[0]
+            pos = brk_idx.searchsorted(starts, side="right")
             ends = np.where(pos < len(brk_idx), brk_idx[np.minimum(pos, len(brk_idx) - 1)], len(c))
             pieces = [c[s:t] for s, t in zip(starts, ends)]
         for seg in pieces:

@@ -333,7 +333,7 @@ def intersect_curves(c1: Curve, c2: Curve, s1_lo: float, s1_hi: float, step: flo
     n = max(3, int(np.ceil((s1_hi - s1_lo) / step)) + 1)
     ss = linspace(s1_lo, s1_hi, n)
     gv = g(ss)
-    sc = np.flatnonzero(np.sign(gv[:-1]) * np.sign(gv[1:]) <= 0)
+    sc = (np.sign(gv[:-1]) * np.sign(gv[1:]) <= 0).nonzero()[0]  # (= np.flatnonzero)
     if len(sc) == 0:
         return None
     mid = 0.5 * (s1_lo + s1_hi)

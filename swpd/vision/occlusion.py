@@ -95,8 +95,8 @@ def _boundary_ends_at_plate(grey_f: np.ndarray, corner: np.ndarray, bdir: np.nda
     n_ok = int(np.argmin(ok)) if not ok.all() else len(ok)
     if n_ok < 12:
         return 1.0
-    ii = np.round(inside[:n_ok]).astype(int)
-    oo = np.round(outside[:n_ok]).astype(int)
+    ii = np.rint(inside[:n_ok]).astype(int)
+    oo = np.rint(outside[:n_ok]).astype(int)
     vin = grey_f[ii[:, 1], ii[:, 0]].astype(np.float64)
     vout = grey_f[oo[:, 1], oo[:, 0]].astype(np.float64)
     k = np.ones(3) / 3
@@ -153,8 +153,8 @@ def _walk_verdict(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, vin: 
         best = 0.0
         # the five offsets at once, (5, len(tail)) arrays; out-of-image samples are dropped per offset
         offs = np.array([-4.0, -2.0, 0.0, 2.0, 4.0])[:, None, None]
-        a = np.round(tail[None] + (offs - 2.5) * u_out).astype(int)
-        b = np.round(tail[None] + (offs + 2.5) * u_out).astype(int)
+        a = np.rint(tail[None] + (offs - 2.5) * u_out).astype(int)
+        b = np.rint(tail[None] + (offs + 2.5) * u_out).astype(int)
         okk = np.all((a >= 0) & (a <= lim) & (b >= 0) & (b <= lim), axis=2)
         a, b = np.minimum(np.maximum(a, 0), lim), np.minimum(np.maximum(b, 0), lim)  # (np.clip on the int pixels)
         steps = (grey_f[b[..., 1], b[..., 0]].astype(np.float64)

@@ -148,8 +148,8 @@ def _darker_side_level(qx: np.ndarray, qy: np.ndarray, half: np.ndarray, scale: 
     step = 8.0 / scale
     levels = []
     for sgn in (-1, 1):
-        sx = np.minimum(np.maximum(np.round(qx + sgn * step * nv[0]), 0), ww - 1).astype(np.intp)
-        sy = np.minimum(np.maximum(np.round(qy + sgn * step * nv[1]), 0), hh - 1).astype(np.intp)
+        sx = np.minimum(np.maximum(np.rint(qx + sgn * step * nv[0]), 0), ww - 1).astype(np.intp)
+        sy = np.minimum(np.maximum(np.rint(qy + sgn * step * nv[1]), 0), hh - 1).astype(np.intp)
         levels.append(_fit.fast_median(half[sy, sx]))
     return min(levels)
 
@@ -335,12 +335,12 @@ def _weigh_by_plate_sides(c: _Components, score: np.ndarray, top: np.ndarray, ha
         m = c.lab == lb
         px, py = c.xs[m] / scale, c.ys[m] / scale  # ridge-map coordinates
         ev_u = np.array([c.cxx[lb] - c.l1[lb], c.cxy[lb]])  # normal of the main axis if abs(cxy[lb]) > 1e-9 else (np.array([0.0, 1.0]) if cxx[lb] >= cyy[lb] else np.array([1.0, 0.0]))
-        nv = ev_u / max(np.linalg.norm(ev_u), 1e-9)
+        nv = ev_u / max(math.sqrt(ev_u.dot(ev_u)), 1e-9)  # (= np.linalg.norm's dot and sqrt)
         side_levels = []
         for sgn in (-1, 1):
             # (np.clip's values, cast to pixels, without its wrapper: ~1000 calls a detection)
-            qx = np.minimum(np.maximum(np.round(px + sgn * 8 / scale * nv[0]), 0), ww2 - 1).astype(int)
-            qy = np.minimum(np.maximum(np.round(py + sgn * 8 / scale * nv[1]), 0), hh2 - 1).astype(int)
+            qx = np.minimum(np.maximum(np.rint(px + sgn * 8 / scale * nv[0]), 0), ww2 - 1).astype(int)
+            qy = np.minimum(np.maximum(np.rint(py + sgn * 8 / scale * nv[1]), 0), hh2 - 1).astype(int)
             side_levels.append(float(_fit.fast_median(half[qy, qx])))
         score[lb] *= (min(side_levels) / 255.0) ** 2
 

@@ -98,8 +98,8 @@ def side_levels(comps, lb: int, table: _plate_region.TableLevel) -> tuple[np.nda
     hh, ww = table.smooth.shape
     sides = []
     for sgn in (-1, 1):
-        qx = np.minimum(np.maximum(np.round(px + sgn * off * nx), 0), ww - 1).astype(np.intp)
-        qy = np.minimum(np.maximum(np.round(py + sgn * off * ny), 0), hh - 1).astype(np.intp)
+        qx = np.minimum(np.maximum(np.rint(px + sgn * off * nx), 0), ww - 1).astype(np.intp)
+        qy = np.minimum(np.maximum(np.rint(py + sgn * off * ny), 0), hh - 1).astype(np.intp)
         sides.append(table.smooth[qy, qx])
     return sides[0], sides[1]
 

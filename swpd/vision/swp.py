@@ -688,7 +688,7 @@ def _seam_line(cv: _fit.Curve, swp, ewp, seam: _Seam, step_px: float = 2.0) -> l
         s1 = float(cv.to_frame(np.asarray(ewp))[0][0])
     else:
         s1 = seam.s_lo if abs(seam.s_lo - s0) > abs(seam.s_hi - s0) else seam.s_hi
-    return [_tup(p) for p in cv.sample(s0, s1, step_px)]
+    return [(x, y) for x, y in cv.sample(s0, s1, step_px).tolist()]  # (= _tup of each row: Python floats)
 
 
 def detect_swp(image: np.ndarray, settings: VisionSettings, *, reference_px=None) -> ImageDetection:
