@@ -20,6 +20,6 @@ def _pixels_box(shape, centre, half: float):
     if x1 <= x0 or y1 <= y0:
         return None
     # = np.mgrid[y0:y1, x0:x1] raveled, as float64
-    xx = np.broadcast_to(np.arange(x0, x1, dtype=np.float64), (y1 - y0, x1 - x0)).ravel()  # = np.tile
+    xx = np.arange(x0, x1, dtype=np.float64)[None, :].repeat(y1 - y0, axis=0).reshape(-1)  # = np.tile
     yy = np.repeat(np.arange(y0, y1, dtype=np.float64), x1 - x0)
     return x0, y0, x1, y1, xx, yy

@@ -150,7 +150,7 @@ def seam_resumes_past(grey: np.ndarray, swp, seam_px) -> SeamResumption | None:
     along = np.arange(2.0, RESUME_LOOK_PX)
     seen = _seam_like(across_profiles(g, line, along), inside)
     run = 0
-    for i, s in enumerate(seen):
+    for i, s in enumerate(seen.tolist()):  # (Python bools: iterating the array costs a scalar each)
         run = run + 1 if s else 0
         if run >= MIN_RESUMED_RUN_PX:
             return SeamResumption(float(along[i - run + 1]), run, inside)
