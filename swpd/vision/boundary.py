@@ -44,7 +44,11 @@ class EdgeScale:
 
 def auto_scale(roi: np.ndarray, sigma: float) -> EdgeScale:
     """The thresholds for ``roi`` (uint8) blurred by ``sigma``, from its gradient statistics."""
-    blurred = cv2.GaussianBlur(roi, (0, 0), sigma)
+    return _blurred_scale(cv2.GaussianBlur(roi, (0, 0), sigma), sigma)
+
+
+def _blurred_scale(blurred: np.ndarray, sigma: float) -> EdgeScale:
+    """:func:`auto_scale` of the region already blurred by ``sigma``."""
     gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3)
     mag = cv2.magnitude(gx, gy)
@@ -56,8 +60,8 @@ def soft_edge_map(grey: np.ndarray, box: tuple[int, int, int, int], sigma: float
     """A full-frame edge map (zeros outside ``box`` = x0, y0, x1, y1) of the ramps at ``sigma``."""
     x0, y0, x1, y1 = box
     roi = grey[y0:y1, x0:x1]
-    scale = auto_scale(roi, sigma)
-    edges = np.zeros_like(grey)
-    blurred = cv2.GaussianBlur(roi, (0, 0), sigma)
+    blurred = cv2.GaussianBlur(roi, (0, 0), sigma)  # (once: the thresholds and the edges both use it)
+    scale = _blurred_scale(blurred, sigma)
+    edges = np.zeros(grey.shape, grey.dtype)
     edges[y0:y1, x0:x1] = cv2.Canny(blurred, scale.low, scale.high, L2gradient=True)
     return edges, scale
