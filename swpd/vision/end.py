@@ -148,24 +148,32 @@ class _End:
     strict: dict = field(default_factory=dict)
 
 
-def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
+def _boundary_candidates(edge_xy, o, u, nrm, hw, side, crossings=None):
     """Edge chains crossing the corridor beside the seam end, on one side (+1 / -1).
 
-    Returns a list of (sigma at the seam, points (N, 2) of the chain on that side)."""
-    out = []
-    for ch in edge_xy:
-        found = _crossing_chain(ch, o, u, nrm, hw, side)
-        if isinstance(found, tuple):
-            out.append(found)
-    return out
+    Returns a list of (sigma at the seam, points (N, 2) of the chain on that side).
+    ``crossings``: the chains' :func:`_crossing_chain` answers for this side, when known."""
+    if crossings is None:
+        crossings = [_crossing_chain(ch, o, u, nrm, hw, side) for ch in edge_xy]
+    return [found for found in crossings if isinstance(found, tuple)]
 
 
-def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side):
+def _chain_crossings(edge_xy, o, u, nrm, hw) -> dict:
+    """Per side, every chain's :func:`_crossing_chain` answer; each chain's local frame is
+    computed once for both sides (and the answers serve the straight boundaries and the corner
+    pieces alike)."""
+    frames = [_local(ch, o, u, nrm) for ch in edge_xy]
+    return {side: [_crossing_chain(ch, o, u, nrm, hw, side, fr) for ch, fr in zip(edge_xy, frames, strict=True)] for side in (-1, 1)}
+
+
+def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side, crossings=None):
     """:func:`_boundary_candidates` of the chains that bend inside the corridor (a small plate's
     corner there): the straight piece of each that starts at the seam (:mod:`.plate_corner`)."""
     out = []
-    for ch in edge_xy:
-        if _crossing_chain(ch, o, u, nrm, hw, side) is _NOT_STRAIGHT:
+    if crossings is None:
+        crossings = [_crossing_chain(ch, o, u, nrm, hw, side) for ch in edge_xy]
+    for ch, crossing in zip(edge_xy, crossings, strict=True):
+        if crossing is _NOT_STRAIGHT:
             found = _plate_corner.piece_from_seam(ch, lambda piece: _crossing_chain(piece, o, u, nrm, hw, side),
                                                   lambda pts: _local(pts, o, u, nrm)[1] * side, hw)
             if found is not None:
@@ -177,11 +185,12 @@ def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side):
 _NOT_STRAIGHT = "not straight"
 
 
-def _crossing_chain(ch, o, u, nrm, hw, side):
+def _crossing_chain(ch, o, u, nrm, hw, side, frame=None):
     """(sigma at the seam, the chain's points in the corridor) when ``ch`` crosses the corridor
     beside the seam end on ``side`` as one straight edge; None when it has too few points there,
-    _NOT_STRAIGHT when it runs along the seam or bends."""
-    sg, tu = _local(ch, o, u, nrm)
+    _NOT_STRAIGHT when it runs along the seam or bends. ``frame``: ``_local(ch, o, u, nrm)``
+    when known."""
+    sg, tu = _local(ch, o, u, nrm) if frame is None else frame
     tau = tu * side
     m = (tau > hw + 1.0) & (tau < hw + 30.0) & (sg > -WALL_MAX_PX - 12) & (sg < 14)
     if np.count_nonzero(m) < 5:
@@ -244,8 +253,9 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
     Returns (boundary, bcurves), or a failure's reason (str)."""
     boundary = {}
     band = hw + 1.5
+    crossings = _chain_crossings(chains, E, u, nrm, band)
     for side in (-1, 1):
-        cands = _boundary_candidates(chains, E, u, nrm, band, side)
+        cands = _boundary_candidates(chains, E, u, nrm, band, side, crossings[side])
         cands = [c for c in cands if -WALL_MAX_PX - 3 <= c[0] <= 8]
         if cands:
             cands.sort(key=lambda c: c[0])
@@ -254,7 +264,8 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
         # no chain crosses straight: a small plate's corners inside the corridor, on both sides
         # of the seam at the same place (:mod:`.plate_corner`)
         boundary = _plate_corner.agreeing_sides(
-            {side: [c for c in _corner_piece_candidates(chains, E, u, nrm, band, side) if -WALL_MAX_PX - 3 <= c[0] <= 8]
+            {side: [c for c in _corner_piece_candidates(chains, E, u, nrm, band, side, crossings[side])
+                    if -WALL_MAX_PX - 3 <= c[0] <= 8]
              for side in (-1, 1)})
     if not boundary:
         return "no workpiece boundary found at the seam end (occluded or outside the image?)"
