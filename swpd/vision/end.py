@@ -96,8 +96,15 @@ def _end_curve(seam: _Seam, at_hi: bool, degree: int = 2, length: float = 70.0):
 
     The global polynomial (paper eq. 1) cannot follow an irregular seam exactly (the paper's
     own finding), so each end is analysed with a local fit of the ridge points near it.
-    Returns (curve, s_end, s_inner).
+    Returns (curve, s_end, s_inner), fitted once per seam and end (``seam.end_curves``).
     """
+    key = (at_hi, degree, length)
+    if key not in seam.end_curves:
+        seam.end_curves[key] = _fit_end_curve(seam, at_hi, degree, length)
+    return seam.end_curves[key]
+
+
+def _fit_end_curve(seam: _Seam, at_hi: bool, degree: int, length: float):
     g = seam.curve
     s_g, t_g = g.to_frame(seam.points)
     r_g = t_g - g.t_at(s_g)

@@ -11,7 +11,7 @@ fitted with an ellipse.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -34,6 +34,9 @@ class _Seam:
     s_lo: float
     s_hi: float
     ellipse: tuple | None = None
+    #: the local fits at its ends (:func:`swpd.vision.end._end_curve`), made once: several
+    #: stages and fallbacks look at the same end (not copied by ``replace``: a new seam refits)
+    end_curves: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def extended(self, points: np.ndarray, at_hi: bool) -> "_Seam":
         """This seam with ``points`` (found beyond its end at ``at_hi``) added at its median
