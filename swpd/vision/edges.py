@@ -83,11 +83,14 @@ def link_chains(edges: np.ndarray, min_points: int = 3) -> list[np.ndarray]:
     width = e.shape[1]
     chains: list[np.ndarray] = []
     seen = np.zeros(e.shape, dtype=bool)
+    parents = hierarchy[0][:, 3].tolist()
     for idx, cnt in enumerate(contours):
-        if hierarchy[0][idx][3] != -1:  # a hole's border: the same pixels as its outer border
+        if parents[idx] != -1:  # a hole's border: the same pixels as its outer border
             continue
         c = cnt[:, 0, :]
         n = len(c)
+        if n < min_points:  # (its pieces would be shorter still: none kept, nothing marked seen)
+            continue
         if n < 3:
             pieces = [c]
         else:
