@@ -25,6 +25,7 @@ from . import edge_slope as _edge_slope
 from . import faint_edge as _faint
 from . import fit as _fit
 from . import plate_corner as _plate_corner
+from . import tack_boundary as _tack_boundary
 from .occlusion import _boundary_ends_at_plate
 from .frames import _local, _pixels_box
 from .seam import _Seam
@@ -233,6 +234,7 @@ class _Coarse:
     edge_curves: dict  # side -> the seam edge's curve (the centre curve when not separated)
     corners: dict  # side -> where the seam edge meets the boundary
     initial: np.ndarray  # the initial SWP: the corners' midpoint
+    tack_span: tuple | None = None  # a tack beside the seam on one plate's end (:mod:`.tack_boundary`)
 
     @property
     def nrm(self) -> np.ndarray:
@@ -254,19 +256,26 @@ def _crop_chains(edges, chains_cache, E, shape):
     return chains_cache[key]
 
 
-def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
-    """Per side, the nearest chain crossing the corridor beside the seam end and its fitted curve.
+def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings, grey=None):
+    """Per side, the nearest chain crossing the corridor beside the seam end and its fitted curve
+    (``grey``: past a tack weld on one plate's end, :mod:`.tack_boundary`).
 
-    Returns (boundary, bcurves), or a failure's reason (str)."""
+    Returns (boundary, bcurves, the tack's span or None), or a failure's reason (str)."""
     boundary = {}
     band = hw + 1.5
     crossings = _chain_crossings(chains, E, u, nrm, band)
+    side_cands = {}
     for side in (-1, 1):
         cands = _boundary_candidates(chains, E, u, nrm, band, side, crossings[side])
         cands = [c for c in cands if -WALL_MAX_PX - 3 <= c[0] <= 8]
+        side_cands[side] = cands
         if cands:
             cands.sort(key=lambda c: c[0])
             boundary[side] = cands[0]
+    tack_span = None
+    if grey is not None:
+        moved = _tack_boundary.boundary_past_tack(grey, side_cands, boundary, E, u, nrm, hw)
+        tack_span, boundary = _tack_boundary.tack_span(boundary, moved, E, u), moved
     if not boundary:
         # no chain crosses straight: a small plate's corners inside the corridor, on both sides
         # of the seam at the same place (:mod:`.plate_corner`)
@@ -287,7 +296,7 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings):
     for side in (-1, 1):
         if side not in bcurves:
             bcurves[side] = bcurves[-side]
-    return boundary, bcurves
+    return boundary, bcurves, tack_span
 
 
 def _seam_edge_pixels(edges, chains_cache, seam: _Seam, fine: bool, shape) -> np.ndarray:
@@ -352,10 +361,10 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
     chains = _crop_chains(edges, chains_cache, E, grey.shape)
     if chains is None:
         return _End(False, "seam end at the image border")
-    found = _coarse_boundary(chains, E, u, nrm, hw, settings)
+    found = _coarse_boundary(chains, E, u, nrm, hw, settings, grey)
     if isinstance(found, str):
         return _End(False, found)
-    boundary, bcurves = found
+    boundary, bcurves, tack_span = found
     sigs = [boundary[s][0] for s in boundary]  # one or two sides: np.mean's sum and division
     sig_b = float(sigs[0] / 1 if len(sigs) == 1 else (sigs[0] + sigs[1]) / 2)
     exy = _seam_edge_pixels(edges, chains_cache, seam, fine, grey.shape)
@@ -365,7 +374,7 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
     if corners is None:
         return _End(False, "seam and boundary do not intersect near the seam end")
     initial = 0.5 * (corners[-1] + corners[1])
-    return _Coarse(cv, u, hw, chains, boundary, bcurves, edge_curves, corners, initial)
+    return _Coarse(cv, u, hw, chains, boundary, bcurves, edge_curves, corners, initial, tack_span)
 
 
 def _fine_window(initial, settings: VisionSettings, shape):
@@ -401,7 +410,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
     end.pixel_swp = 0.5 * (pix[-1] + pix[1])
     end.factors["corners"] = {2: 1.0, 1: 0.85, 0: 0.7}[len(found)]
     # --- sub-pixel refinement --------------------------------------------------------------
-    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, tack_span=tack_span)
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, tack_span=tack_span or co.tack_span)
     if ref is None:
         end.swp = end.pixel_swp
         end.corners = [pix[-1], pix[1]]
@@ -422,7 +431,7 @@ def _locate_end(grey_f, grey, edges, chains_cache, seam: _Seam, at_hi: bool, set
 
 def _ewp_end(end: _End, grey_f, co: _Coarse, seam: _Seam, settings: VisionSettings, shape) -> _End:
     """The EWP: the coarse step's corners refined to sub-pixel (single steps), no fine step."""
-    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, light=True)
+    ref = _refine_end(grey_f, co.initial, co.u, co.bcurves, co.hw, seam, settings, light=True, tack_span=co.tack_span)
     if ref is None:
         return _End(False, "EWP: sub-pixel fit failed", initial=co.initial)
     end.swp, end.corners = ref.swp, ref.corners
@@ -752,6 +761,8 @@ class _BandGeometry:
     faint_side: int | None  # the side whose faint line was replaced by the other's
     #: a lap's lower plate's top edge fitted over LAP_TOP_EDGE_ACROSS_PX: side -> (c0, c1, fit)
     lap_edge: Callable[[int], tuple] | None = None
+    #: a tack weld's extent along the seam (local sigma, px) left out of the band's fit (:mod:`.tee_tack`)
+    tack_span: tuple[float, float] | None = None
 
 
 @dataclass
@@ -929,6 +940,8 @@ def _refine_end(grey_f, initial, u, bcurves, hw, seam, settings, light: bool = F
     # (only narrow bands are judged by their edge blurs: see the ``band`` factor)
     blurs = None if light or wfit >= 5.0 else _fit.band_edge_blurs(sg, tu, vals, prof)
     geo = _BandGeometry(prof, res, o, u, nrm, qual.q_band, qual.q_side, two_sides, sg, tu, vals, qual.noise, qual.conts, faint)
+    if tack_span is not None:
+        geo.tack_span = tuple(float((np.asarray(p) - o) @ u) for p in tack_span)
     if not light and getattr(settings, "joint", "auto") == "lap":
         # A lap's SWP is where the lower plate's top edge line alone meets the crevice: that
         # line comes from a longer stretch of the edge (LAP_TOP_EDGE_ACROSS_PX), everything
