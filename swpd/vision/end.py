@@ -97,8 +97,15 @@ def _end_curve(seam: _Seam, at_hi: bool, degree: int = 2, length: float = 70.0):
 
     The global polynomial (paper eq. 1) cannot follow an irregular seam exactly (the paper's
     own finding), so each end is analysed with a local fit of the ridge points near it.
-    Returns (curve, s_end, s_inner).
+    Returns (curve, s_end, s_inner), fitted once per seam and end (``seam.end_curves``).
     """
+    key = (at_hi, degree, length)
+    if key not in seam.end_curves:
+        seam.end_curves[key] = _fit_end_curve(seam, at_hi, degree, length)
+    return seam.end_curves[key]
+
+
+def _fit_end_curve(seam: _Seam, at_hi: bool, degree: int, length: float):
     g = seam.curve
     s_g, t_g = g.to_frame(seam.points)
     r_g = t_g - g.t_at(s_g)
@@ -149,24 +156,32 @@ class _End:
     strict: dict = field(default_factory=dict)
 
 
-def _boundary_candidates(edge_xy, o, u, nrm, hw, side):
+def _boundary_candidates(edge_xy, o, u, nrm, hw, side, crossings=None):
     """Edge chains crossing the corridor beside the seam end, on one side (+1 / -1).
 
-    Returns a list of (sigma at the seam, points (N, 2) of the chain on that side)."""
-    out = []
-    for ch in edge_xy:
-        found = _crossing_chain(ch, o, u, nrm, hw, side)
-        if isinstance(found, tuple):
-            out.append(found)
-    return out
+    Returns a list of (sigma at the seam, points (N, 2) of the chain on that side).
+    ``crossings``: the chains' :func:`_crossing_chain` answers for this side, when known."""
+    if crossings is None:
+        crossings = [_crossing_chain(ch, o, u, nrm, hw, side) for ch in edge_xy]
+    return [found for found in crossings if isinstance(found, tuple)]
 
 
-def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side):
+def _chain_crossings(edge_xy, o, u, nrm, hw) -> dict:
+    """Per side, every chain's :func:`_crossing_chain` answer; each chain's local frame is
+    computed once for both sides (and the answers serve the straight boundaries and the corner
+    pieces alike)."""
+    frames = [_local(ch, o, u, nrm) for ch in edge_xy]
+    return {side: [_crossing_chain(ch, o, u, nrm, hw, side, fr) for ch, fr in zip(edge_xy, frames, strict=True)] for side in (-1, 1)}
+
+
+def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side, crossings=None):
     """:func:`_boundary_candidates` of the chains that bend inside the corridor (a small plate's
     corner there): the straight piece of each that starts at the seam (:mod:`.plate_corner`)."""
     out = []
-    for ch in edge_xy:
-        if _crossing_chain(ch, o, u, nrm, hw, side) is _NOT_STRAIGHT:
+    if crossings is None:
+        crossings = [_crossing_chain(ch, o, u, nrm, hw, side) for ch in edge_xy]
+    for ch, crossing in zip(edge_xy, crossings, strict=True):
+        if crossing is _NOT_STRAIGHT:
             found = _plate_corner.piece_from_seam(ch, lambda piece: _crossing_chain(piece, o, u, nrm, hw, side),
                                                   lambda pts: _local(pts, o, u, nrm)[1] * side, hw)
             if found is not None:
@@ -178,11 +193,12 @@ def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side):
 _NOT_STRAIGHT = "not straight"
 
 
-def _crossing_chain(ch, o, u, nrm, hw, side):
+def _crossing_chain(ch, o, u, nrm, hw, side, frame=None):
     """(sigma at the seam, the chain's points in the corridor) when ``ch`` crosses the corridor
     beside the seam end on ``side`` as one straight edge; None when it has too few points there,
-    _NOT_STRAIGHT when it runs along the seam or bends."""
-    sg, tu = _local(ch, o, u, nrm)
+    _NOT_STRAIGHT when it runs along the seam or bends. ``frame``: ``_local(ch, o, u, nrm)``
+    when known."""
+    sg, tu = _local(ch, o, u, nrm) if frame is None else frame
     tau = tu * side
     m = (tau > hw + 1.0) & (tau < hw + 30.0) & (sg > -WALL_MAX_PX - 12) & (sg < 14)
     if np.count_nonzero(m) < 5:
@@ -191,12 +207,14 @@ def _crossing_chain(ch, o, u, nrm, hw, side):
     if tt.max() - tt.min() < 5.0:  # np.ptp
         return None
     # a crossing edge runs mostly across the seam direction
-    A = np.vstack([tt, np.ones_like(tt)]).T
+    A = np.empty((2, len(tt)))  # = np.vstack([tt, np.ones_like(tt)]).T (the same values and layout)
+    A[0], A[1] = tt, 1.0
+    A = A.T
     coef = np.linalg.lstsq(A, ss, rcond=None)[0]
     if abs(coef[0]) > 2.5:
         return _NOT_STRAIGHT
     resid = ss - A @ coef
-    if np.sqrt(np.mean(resid**2)) > 2.5:
+    if math.sqrt(np.add.reduce(resid**2) / len(resid)) > 2.5:  # = np.sqrt(np.mean(resid**2))
         return _NOT_STRAIGHT
     sig0 = float(coef[0] * (hw + 1.0) + coef[1])
     return sig0, ch[m]
@@ -245,9 +263,10 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings, grey=None)
     Returns (boundary, bcurves, the tack's span or None), or a failure's reason (str)."""
     boundary = {}
     band = hw + 1.5
+    crossings = _chain_crossings(chains, E, u, nrm, band)
     side_cands = {}
     for side in (-1, 1):
-        cands = _boundary_candidates(chains, E, u, nrm, band, side)
+        cands = _boundary_candidates(chains, E, u, nrm, band, side, crossings[side])
         cands = [c for c in cands if -WALL_MAX_PX - 3 <= c[0] <= 8]
         side_cands[side] = cands
         if cands:
@@ -261,7 +280,8 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings, grey=None)
         # no chain crosses straight: a small plate's corners inside the corridor, on both sides
         # of the seam at the same place (:mod:`.plate_corner`)
         boundary = _plate_corner.agreeing_sides(
-            {side: [c for c in _corner_piece_candidates(chains, E, u, nrm, band, side) if -WALL_MAX_PX - 3 <= c[0] <= 8]
+            {side: [c for c in _corner_piece_candidates(chains, E, u, nrm, band, side, crossings[side])
+                    if -WALL_MAX_PX - 3 <= c[0] <= 8]
              for side in (-1, 1)})
     if not boundary:
         return "no workpiece boundary found at the seam end (occluded or outside the image?)"
@@ -345,7 +365,8 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
     if isinstance(found, str):
         return _End(False, found)
     boundary, bcurves, tack_span = found
-    sig_b = float(np.mean([boundary[s][0] for s in boundary]))
+    sigs = [boundary[s][0] for s in boundary]  # one or two sides: np.mean's sum and division
+    sig_b = float(sigs[0] / 1 if len(sigs) == 1 else (sigs[0] + sigs[1]) / 2)
     exy = _seam_edge_pixels(edges, chains_cache, seam, fine, grey.shape)
     s_b = s_end + sig_b
     edge_curves = _seam_edge_curves(exy, cv, s_b, s_in, hw, settings)
@@ -685,9 +706,10 @@ class _TopEdgeFits:
         beta, prof = self.beta, self.prof
         res, plain = {}, {}
         masks, deltas, masks_wide = {}, {}, {}
+        off = tu - prof.centre(sg)  # (the band centre's offset, the same for both sides)
         for side in sides:
             b0, b1 = beta[side]
-            rel = (tu - prof.centre(sg)) * side
+            rel = off * side
             m = (rel >= self.edges_off) & (rel <= self.edges_off + across) & (side * tu > 0)
             delta = sg - (b0 + b1 * tu)
             m &= delta >= -TOP_EDGE_IN_PX
@@ -796,7 +818,7 @@ def _boundary_lines(bcurves: dict, o, u, nrm):
         sg, tu = _local(pts, o, u, nrm)
         if tu.max() - tu.min() < 1e-6:  # np.ptp
             return None
-        b1, b0 = np.polyfit(tu, sg, 1)
+        b1, b0 = _fit.line_polyfit(tu, sg)  # = np.polyfit(tu, sg, 1)
         beta[side] = (float(b0), float(b1))
     return beta
 
@@ -978,5 +1000,8 @@ def _top_edge_jog(edges: "_TopEdgeFits", patch, res: dict) -> float:
 
 def _noise_sigma_patch(vals: np.ndarray) -> float:
     v = np.asarray(vals, np.float64)
-    d = np.diff(v)
-    return float(1.4826 * _fit.fast_median(np.abs(d - _fit.fast_median(d))) / np.sqrt(2)) + 0.5
+    d = v[1:] - v[:-1]  # = np.diff(v)
+    return float(1.4826 * _fit.fast_median(np.abs(d - _fit.fast_median(d))) / _SQRT2) + 0.5
+
+
+_SQRT2 = math.sqrt(2.0)  # (= np.sqrt(2): both correctly rounded)

@@ -506,7 +506,7 @@ def _seam_edges(grey: np.ndarray, seam: _Seam, settings: VisionSettings) -> np.n
     margin = 60
     ex0, ey0 = np.maximum(np.floor(seam.points.min(0)) - margin, 0).astype(int)
     ex1, ey1 = np.minimum(np.ceil(seam.points.max(0)) + margin + 1, [w, h]).astype(int)
-    edges = np.zeros_like(grey)
+    edges = np.zeros(grey.shape, grey.dtype)  # (= np.zeros_like: zeroed pages, not a fill of the frame)
     roi = cv2.GaussianBlur(grey[ey0:ey1, ex0:ex1], (0, 0), 1.0)
     edges[ey0:ey1, ex0:ex1] = cv2.Canny(roi, float(settings.canny_low), float(settings.canny_high), L2gradient=True)
     return edges
@@ -688,7 +688,7 @@ def _seam_line(cv: _fit.Curve, swp, ewp, seam: _Seam, step_px: float = 2.0) -> l
         s1 = float(cv.to_frame(np.asarray(ewp))[0][0])
     else:
         s1 = seam.s_lo if abs(seam.s_lo - s0) > abs(seam.s_hi - s0) else seam.s_hi
-    return [_tup(p) for p in cv.sample(s0, s1, step_px)]
+    return [(x, y) for x, y in cv.sample(s0, s1, step_px).tolist()]  # (= _tup of each row: Python floats)
 
 
 def detect_swp(image: np.ndarray, settings: VisionSettings, *, reference_px=None) -> ImageDetection:
