@@ -33,6 +33,7 @@ import numpy as np
 
 from . import seam as _seam
 from . import seam_edge as _seam_edge
+from . import seam_inputs as _seam_inputs
 from . import surface as _surface
 from . import triangulate as _triangulate
 
@@ -116,14 +117,15 @@ def _anchors(calib, rect, det_l, det_r) -> list[tuple[np.ndarray, float]]:
     return out
 
 
-def _fit_side(lr, rr, rect, seam_r, anchors, side: int, band_width_px: float,
+def _fit_side(pyramid, rect, seam_r, anchors, side: int, band_width_px: float,
               flat: bool = False) -> SideSurface | None:
-    """One side's surfaces; ``flat``: the plane model only (a V-groove's top plates)."""
+    """One side's surfaces (``pyramid``: the rectified pair's :func:`surface.align_pyramid`);
+    ``flat``: the plane model only (a V-groove's top plates)."""
     win = _surface.side_window(rect, seam_r, 0, len(seam_r) - 1, side, band_width_px)
     along = seam_r[min(5, len(seam_r) - 1)] - seam_r[0]
 
     def fit(quadratic: bool, pinned: bool):
-        f = _surface.align_disparity(lr, rr, win.pixels, seam_r[0], along, anchors, quadratic, pinned)
+        f = _surface.align_on_pyramid(pyramid, win.pixels, seam_r[0], along, anchors, quadratic, pinned)
         return f if f is not None and f.converged and f.rms <= MAX_ALIGN_RMS else None
 
     free = fit(False, False)
@@ -147,7 +149,10 @@ def _side_surfaces(calib, left_img, right_img, line: _seam.CentreLine, det_l, de
     seam_r = _surface.to_rectified(calib, rect, line.points)
     anchors = _anchors(calib, rect, det_l, det_r)
     width = _band_width_px(det_l)
-    sides = [_fit_side(lr, rr, rect, seam_r, anchors, side, width, flat) for side in (1, -1)]
+    # (blurred once for the pair: the six fits' blurs of the whole rectified images were a
+    # quarter of measure_seam's time)
+    pyramid = _surface.align_pyramid(lr, rr)
+    sides = [_fit_side(pyramid, rect, seam_r, anchors, side, width, flat) for side in (1, -1)]
     return [s for s in sides if s is not None], rect, seam_r
 
 
@@ -187,6 +192,9 @@ def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: flo
     if not det_l.seam_px or not det_r.seam_px:
         return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False,
                       "no seam line in one of the images")
+    doubt = _seam_inputs.input_doubt(calib, left_img, right_img, det_l, det_r)
+    if doubt:
+        return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False, doubt)
     left_img, right_img = _grey(left_img), _grey(right_img)
     left = _seam.refine_centreline(left_img, det_l.seam_px, _band_width_px(det_l), det_l.swp_px)
     right = _seam.refine_centreline(right_img, det_r.seam_px, _band_width_px(det_r), det_r.swp_px)
