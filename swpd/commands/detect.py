@@ -71,6 +71,8 @@ def read_image(path: str | Path, which: str):
     import numpy as np
 
     p = Path(path)
+    if p.is_dir():
+        raise BadInput(f"{which} image {path}: a folder, not an image file")
     if not p.is_file():
         raise BadInput(f"{which} image {path}: file not found")
     try:

@@ -92,3 +92,12 @@ def test_batch_with_image_argument_is_usage_error(images, capsys):
 def test_missing_list_exit_2(tmp_path, capsys):
     code, lines, err = _lines(capsys, "--batch", tmp_path / "nope.txt")
     assert code == 2 and "cannot read" in err
+
+
+def test_folder_named_as_an_image_says_so(images, capsys):
+    d, _ = images
+    lst = d / "folder_item.txt"
+    lst.write_text("pair\n")
+    code, lines, _ = _lines(capsys, "--batch", lst)
+    assert code == 2 and lines[0]["exit"] == 2
+    assert "a folder, not an image file" in lines[0]["error"]
