@@ -184,25 +184,28 @@ def _surface_doubt(work: list[SideSurface], normals: list[np.ndarray], groove: b
     return ""
 
 
+def _not_measured(reason: str) -> Seam3D:
+    """A seam refused before any of it was measured: no points, no frame."""
+    empty = np.zeros((0, 3))
+    return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False, reason)
+
+
 def measure_seam(calib, left_img, right_img, det_l, det_r, min_crossing_deg: float = 8.0,
                  tangent_reach_mm: float = 50.0, joint: str = "") -> Seam3D:
     """The seam between two detections (``ImageDetection`` with ``seam_px``) in 3D; ``joint``
     is ``vision.joint`` when it names one (else the detection's)."""
-    empty = np.zeros((0, 3))
     if not det_l.seam_px or not det_r.seam_px:
-        return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False,
-                      "no seam line in one of the images")
+        return _not_measured("no seam line in one of the images")
     doubt = _seam_inputs.input_doubt(calib, left_img, right_img, det_l, det_r)
     if doubt:
-        return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False, doubt)
+        return _not_measured(doubt)
     left_img, right_img = _grey(left_img), _grey(right_img)
     left = _seam.refine_centreline(left_img, det_l.seam_px, _band_width_px(det_l), det_l.swp_px)
     right = _seam.refine_centreline(right_img, det_r.seam_px, _band_width_px(det_r), det_r.swp_px)
     if len(left.points) < 2 or len(right.points) < 2:
         # no band sample refined beyond the SWP (a seam end seen over a few px only): no line
-        return Seam3D(empty, np.zeros(0, bool), np.zeros(0), empty, None, None, None, False,
-                      "the seam's band could not be followed from the SWP in "
-                      + ("the left image" if len(left.points) < 2 else "the right image"))
+        return _not_measured("the seam's band could not be followed from the SWP in "
+                             + ("the left image" if len(left.points) < 2 else "the right image"))
     kind = joint or det_l.joint
     sides, rect, seam_r = _side_surfaces(calib, left_img, right_img, left, det_l, det_r, kind == "v-groove")
     work, stepped = _work_side(sides, kind)
