@@ -13,13 +13,12 @@ torch towards the work, tool x along the travel direction).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .geometry import Pose
-from .stereo.seam import arc_length, resample
+from .stereo.seam import resample, resampled_count
 from .torch import SeamFrame, torch_pose
 
 CONVENTION = "Yaskawa X Y Z Rx Ry Rz (mm, deg), R = Rz(rz) Ry(ry) Rx(rx) about the fixed base axes"
@@ -99,15 +98,6 @@ def build(seam, settings, base_from_camera: np.ndarray | None = None) -> SeamPat
     points = _points(resampled, poor, travel, reference, work, trav)
     return SeamPath("camera" if base_from_camera is None else "base", swp, ref_frame.normal,
                     torch_pose(ref_frame, work, trav), points, spacing, seam.stepped, work, trav)
-
-
-def resampled_count(points: np.ndarray, spacing_mm: float) -> int:
-    """How many points :func:`swpd.stereo.seam.resample` gives, without making them."""
-    total = float(arc_length(points)[-1])
-    if total <= 0 or not math.isfinite(total):
-        return 1
-    n = math.floor(total / spacing_mm)
-    return n + 1 + int(total - n * spacing_mm > 1e-6)
 
 
 def _points(resampled, poor, travel, reference, work: float, trav: float) -> list[SeamPoint]:

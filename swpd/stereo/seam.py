@@ -290,6 +290,23 @@ def arc_length(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(seg)])
 
 
+def _whole_steps(total: float, spacing_mm: float) -> tuple[int, bool]:
+    """How many whole ``spacing_mm`` steps fit in ``total`` (mm), and whether a piece is left
+    over (then the last point is one more)."""
+    n = int(math.floor(total / spacing_mm))
+    return n, total - n * spacing_mm > 1e-6
+
+
+def resampled_count(points: np.ndarray, spacing_mm: float) -> int:
+    """How many points :func:`resample` gives, without making them (a seam measured far off
+    would be millions)."""
+    total = float(arc_length(points)[-1])
+    if total <= 0 or not math.isfinite(total):
+        return 1
+    n, tail = _whole_steps(total, spacing_mm)
+    return n + 1 + int(tail)
+
+
 def resample(points: np.ndarray, spacing_mm: float, flags: np.ndarray | None = None):
     """Points (N, 3) re-spaced every ``spacing_mm`` along the polyline from its first point.
 
@@ -300,9 +317,9 @@ def resample(points: np.ndarray, spacing_mm: float, flags: np.ndarray | None = N
     total = float(s[-1])
     if total <= 0 or not math.isfinite(total):
         return points[:1].copy(), (np.zeros(1, bool) if flags is None else flags[:1].copy())
-    n = int(math.floor(total / spacing_mm))
+    n, tail = _whole_steps(total, spacing_mm)
     targets = np.arange(n + 1) * spacing_mm
-    if total - targets[-1] > 1e-6:
+    if tail:
         targets = np.append(targets, total)
     out = np.column_stack([np.interp(targets, s, points[:, k]) for k in range(3)])
     if flags is None:

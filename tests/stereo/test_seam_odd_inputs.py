@@ -73,14 +73,13 @@ def test_seam_path_refuses_a_seam_it_cannot_give_a_frame_along(points, travel, m
 
 
 def test_resampled_count_is_resamples():
-    from swpd import seampath
-    from swpd.stereo.seam import resample
+    from swpd.stereo.seam import resample, resampled_count
 
     rng = np.random.default_rng(2)
     for _ in range(300):
         pts = np.cumsum(rng.uniform(-3, 3, (int(rng.integers(1, 30)), 3)), axis=0)
         spacing = float(rng.choice([0.5, 1.0, 2.5, 5.0, 7.3]))
-        assert seampath.resampled_count(pts, spacing) == len(resample(pts, spacing)[0])
+        assert resampled_count(pts, spacing) == len(resample(pts, spacing)[0])
 
 
 @pytest.fixture(scope="module")
