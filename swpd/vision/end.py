@@ -156,13 +156,11 @@ class _End:
     strict: dict = field(default_factory=dict)
 
 
-def _boundary_candidates(edge_xy, o, u, nrm, hw, side, crossings=None):
-    """Edge chains crossing the corridor beside the seam end, on one side (+1 / -1).
+def _boundary_candidates(crossings: list) -> list:
+    """Edge chains crossing the corridor beside the seam end, on one side, from the chains'
+    :func:`_crossing_chain` answers there (:func:`_chain_crossings`).
 
-    Returns a list of (sigma at the seam, points (N, 2) of the chain on that side).
-    ``crossings``: the chains' :func:`_crossing_chain` answers for this side, when known."""
-    if crossings is None:
-        crossings = [_crossing_chain(ch, o, u, nrm, hw, side) for ch in edge_xy]
+    Returns a list of (sigma at the seam, points (N, 2) of the chain on that side)."""
     return [found for found in crossings if isinstance(found, tuple)]
 
 
@@ -174,12 +172,11 @@ def _chain_crossings(edge_xy, o, u, nrm, hw) -> dict:
     return {side: [_crossing_chain(ch, o, u, nrm, hw, side, fr) for ch, fr in zip(edge_xy, frames, strict=True)] for side in (-1, 1)}
 
 
-def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side, crossings=None):
+def _corner_piece_candidates(edge_xy, o, u, nrm, hw, side, crossings: list):
     """:func:`_boundary_candidates` of the chains that bend inside the corridor (a small plate's
-    corner there): the straight piece of each that starts at the seam (:mod:`.plate_corner`)."""
+    corner there): the straight piece of each that starts at the seam (:mod:`.plate_corner`).
+    ``crossings``: the chains' :func:`_crossing_chain` answers on this side."""
     out = []
-    if crossings is None:
-        crossings = [_crossing_chain(ch, o, u, nrm, hw, side) for ch in edge_xy]
     for ch, crossing in zip(edge_xy, crossings, strict=True):
         if crossing is _NOT_STRAIGHT:
             found = _plate_corner.piece_from_seam(ch, lambda piece: _crossing_chain(piece, o, u, nrm, hw, side),
@@ -266,16 +263,17 @@ def _coarse_boundary(chains, E, u, nrm, hw, settings: VisionSettings, grey=None)
     crossings = _chain_crossings(chains, E, u, nrm, band)
     side_cands = {}
     for side in (-1, 1):
-        cands = _boundary_candidates(chains, E, u, nrm, band, side, crossings[side])
+        cands = _boundary_candidates(crossings[side])
         cands = [c for c in cands if -WALL_MAX_PX - 3 <= c[0] <= 8]
         side_cands[side] = cands
         if cands:
             cands.sort(key=lambda c: c[0])
             boundary[side] = cands[0]
+    tack = None if grey is None else _tack_boundary.boundary_past_tack(grey, side_cands, boundary, E, u, nrm, hw)
     tack_span = None
-    if grey is not None:
-        moved = _tack_boundary.boundary_past_tack(grey, side_cands, boundary, E, u, nrm, hw)
-        tack_span, boundary = _tack_boundary.tack_span(boundary, moved, E, u), moved
+    if tack is not None:
+        boundary = {**boundary, tack.side: tack.boundary}
+        tack_span = tack.span(E, u)
     if not boundary:
         # no chain crosses straight: a small plate's corners inside the corridor, on both sides
         # of the seam at the same place (:mod:`.plate_corner`)
@@ -366,7 +364,7 @@ def _coarse_step(grey, edges, chains_cache, seam: _Seam, at_hi: bool, settings: 
         return _End(False, found)
     boundary, bcurves, tack_span = found
     sigs = [boundary[s][0] for s in boundary]  # one or two sides: np.mean's sum and division
-    sig_b = float(sigs[0] / 1 if len(sigs) == 1 else (sigs[0] + sigs[1]) / 2)
+    sig_b = float(sigs[0] if len(sigs) == 1 else (sigs[0] + sigs[1]) / 2)
     exy = _seam_edge_pixels(edges, chains_cache, seam, fine, grey.shape)
     s_b = s_end + sig_b
     edge_curves = _seam_edge_curves(exy, cv, s_b, s_in, hw, settings)

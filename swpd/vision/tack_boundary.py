@@ -107,35 +107,38 @@ def stretch_levels(grey: np.ndarray, o, u, nrm, hw: float, inner: int, s_inner: 
         beyond=_side_level(grey, o, u, nrm, hw, inner, s_far + b0, s_far + b1))
 
 
-def boundary_past_tack(grey: np.ndarray, candidates: dict, boundary: dict, o, u, nrm, hw: float) -> dict:
-    """``boundary`` (side -> (sigma at the seam, points), the coarse step's choice per side) with
-    the inner side's boundary moved past a tack on its plate's end (module docstring);
-    ``candidates``: side -> every crossing edge there (same form)."""
+@dataclass(frozen=True)
+class PastTack:
+    """A side's boundary moved past a tack on its plate's end: the side, its new boundary
+    (sigma at the seam, points) and where along the seam the tack lies (sigma from the seam end)."""
+
+    side: int
+    boundary: tuple
+    s_from: float  # the side's boundary before the move: the tack's inner end
+    s_to: float    # after it: the plate's end beyond the tack
+
+    def span(self, o, u) -> tuple:
+        """The two points along the seam between which the tack stands beside it, for the band's
+        fit to leave out (its grey beside the seam is neither plate's)."""
+        return (o + self.s_from * u, o + self.s_to * u)
+
+
+def boundary_past_tack(grey: np.ndarray, candidates: dict, boundary: dict, o, u, nrm, hw: float) -> PastTack | None:
+    """The inner side's boundary moved past a tack on its plate's end (module docstring), or None
+    when ``boundary`` (side -> (sigma at the seam, points), the coarse step's choice per side)
+    stands; ``candidates``: side -> every crossing edge there (same form)."""
     if len(boundary) != 2:
-        return boundary
+        return None
     sig = {side: float(boundary[side][0]) for side in (-1, 1)}
     inner = min(sig, key=sig.get)
     other = -inner
     if sig[other] - sig[inner] <= SIDES_APART_PX:
-        return boundary
+        return None
     further = [c for c in candidates.get(inner, ()) if abs(c[0] - sig[other]) <= SIDES_AGREE_PX]
     if not further:
-        return boundary
+        return None
     far = min(further, key=lambda c: abs(c[0] - sig[other]))
     levels = stretch_levels(grey, o, u, nrm, hw, inner, sig[inner], float(far[0]), sig[other])
     if not levels.is_metal_then_table():
-        return boundary
-    moved = dict(boundary)
-    moved[inner] = far
-    return moved
-
-
-def tack_span(before: dict, after: dict, o, u) -> tuple | None:
-    """The two points along the seam between which a tack stands beside it (the moved side's
-    boundary before and after :func:`boundary_past_tack`), for the band's fit to leave out (its
-    grey beside the seam is neither plate's); None when no boundary moved."""
-    moved = [side for side in after if after[side] is not before.get(side)]
-    if not moved:
         return None
-    side = moved[0]
-    return (o + float(before[side][0]) * u, o + float(after[side][0]) * u)
+    return PastTack(inner, far, sig[inner], float(far[0]))

@@ -70,7 +70,7 @@ def test_other_stretches_are_not_a_tack():
 
 def _analysed_with_and_without_the_rule(img, monkeypatch):
     with_rule = vswp.analyse(img, VisionSettings()).detection
-    monkeypatch.setattr(tack_boundary, "boundary_past_tack", lambda grey, cands, boundary, *a: boundary)
+    monkeypatch.setattr(tack_boundary, "boundary_past_tack", lambda *a: None)  # the rule off: no move
     without = vswp.analyse(img, VisionSettings()).detection
     return with_rule, without
 
