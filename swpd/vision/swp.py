@@ -661,17 +661,17 @@ def _analyse_seam(an: Analysis, seam: _Seam, settings: VisionSettings, reference
     t = time.perf_counter()
     end, seam, edges, cache = _locate_swp_end(an, seam, swp_at_hi, settings, edges, cache)
     tm["swp"] = (time.perf_counter() - t) * 1e3
-    t = time.perf_counter()
-    ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
-    tm["ewp"] = (time.perf_counter() - t) * 1e3
-    _check_joint_at_both_ends(end, ewp, settings)
     if not end.ok:
         # (no EWP either: a seam whose SWP end is not found may not be the seam - a tee's web
-        # face taken for it reported an "EWP" 330 px off)
+        # face taken for it reported an "EWP" 330 px off; so it is not located)
         if end.initial is not None:
             det.initial_px = _tup(end.initial)
         _fail(det, end.reason, t0)
         return an
+    t = time.perf_counter()
+    ewp = _locate_end(grey_f, grey, edges, cache, seam, not swp_at_hi, settings, fine=False)
+    tm["ewp"] = (time.perf_counter() - t) * 1e3
+    _check_joint_at_both_ends(end, ewp, settings)
     _report_ends(an, end, ewp, cv, seam, settings)
     _seam_resumes.refuse_if_resumed(det, grey)
     _end_profile.refuse_if_ambiguous_end(det, grey)
