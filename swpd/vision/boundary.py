@@ -62,6 +62,7 @@ def soft_edge_map(grey: np.ndarray, box: tuple[int, int, int, int], sigma: float
     roi = grey[y0:y1, x0:x1]
     blurred = cv2.GaussianBlur(roi, (0, 0), sigma)  # (once: the thresholds and the edges both use it)
     scale = _blurred_scale(blurred, sigma)
-    edges = np.zeros(grey.shape, grey.dtype)
-    edges[y0:y1, x0:x1] = cv2.Canny(blurred, scale.low, scale.high, L2gradient=True)
-    return edges, scale
+    h, w = grey.shape
+    roi_edges = cv2.Canny(blurred, scale.low, scale.high, L2gradient=True)
+    # (zeros around the region written by the border fill: no memset of the whole frame first)
+    return cv2.copyMakeBorder(roi_edges, y0, h - y1, x0, w - x1, cv2.BORDER_CONSTANT, value=0), scale
