@@ -304,8 +304,9 @@ def _seam_edge_pixels(edges, chains_cache, seam: _Seam, fine: bool, shape) -> np
         h, w = shape
         bx0, by0 = np.maximum(np.floor(seam.points.min(0)) - 8, 0).astype(int)
         bx1, by1 = np.minimum(np.ceil(seam.points.max(0)) + 9, [w, h]).astype(int)
-        yy, xx = np.nonzero(edges[by0:by1, bx0:bx1])
-        exy = np.stack([xx + bx0, yy + by0], axis=1).astype(np.float64)
+        # (cv2.findNonZero: the points np.nonzero gives, in its row-major order, ~2x faster)
+        nz = cv2.findNonZero(edges[by0:by1, bx0:bx1])
+        exy = (nz.reshape(-1, 2) + [bx0, by0]).astype(np.float64) if nz is not None else np.zeros((0, 2))
         chains_cache["all"] = exy
     return exy
 

@@ -215,6 +215,10 @@ class _CoherentPixels:
     mask: np.ndarray  # the coherent pixels as a mask
 
 
+#: The 5x5 neighbourhood's offsets (= np.mgrid[-2:3, -2:3], each raveled into one (1, 25) row)
+_OFFSETS_5X5_Y, _OFFSETS_5X5_X = (o.ravel()[None, :] for o in np.mgrid[-2:3, -2:3])
+
+
 def _coherent_pixels(ridge: np.ndarray, thr: float) -> _CoherentPixels | None:
     """Cut the dark-line network at junctions and sharp bends, where the ridge's structure
     tensor is not coherent: a side wall band or a contact shadow that touches the seam at its
@@ -228,8 +232,9 @@ def _coherent_pixels(ridge: np.ndarray, thr: float) -> _CoherentPixels | None:
     # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only
     # (flat indices, np.take: the same values as 2-D fancy indexing, half the time)
     hh, ww = ridge.shape
-    oy, ox = np.mgrid[-2:3, -2:3]
-    nyx = np.clip(my[:, None] + oy.ravel()[None, :], 1, hh - 2) * ww + np.clip(mx[:, None] + ox.ravel()[None, :], 1, ww - 2)
+    # (np.clip's values on the integer indices, without its wrapper; the 5x5 offsets made once)
+    nyx = (np.minimum(np.maximum(my[:, None] + _OFFSETS_5X5_Y, 1), hh - 2) * ww
+           + np.minimum(np.maximum(mx[:, None] + _OFFSETS_5X5_X, 1), ww - 2))
     rf = ridge.reshape(-1)
     gx = rf.take(nyx + 1).astype(np.float32) - rf.take(nyx - 1)
     gy = rf.take(nyx + ww).astype(np.float32) - rf.take(nyx - ww)
