@@ -109,7 +109,7 @@ def _sharpest_angles(p: np.ndarray, k_max: int, d_min: float, d_max: float, clos
     valid &= (a >= d_min) & (a <= d_max) & (b >= d_min) & (b <= d_max)
     with np.errstate(invalid="ignore", divide="ignore"):
         cosang = (a * a + b * b - c * c) / (2 * a * b)
-    alpha = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+    alpha = np.degrees(np.arccos(np.minimum(np.maximum(cosang, -1.0), 1.0)))  # (np.clip's values)
     # the sharpest valid angle over k, the first k on ties (a NaN angle is never the sharper)
     alpha_v = np.where(valid & ~np.isnan(alpha), alpha, np.inf)
     kbest = np.argmin(alpha_v, axis=0)
@@ -134,7 +134,8 @@ def _without_sharper_neighbours(p: np.ndarray, best_alpha: np.ndarray, cand: np.
     ca = a_all[cand]
     wc = pad[cand[:, None] + np.arange(2 * r + 1)]  # the (2r+1)-windows centred on the candidates
     offs = np.arange(-r, r + 1)
-    pos = np.clip(cand[:, None] + offs[None, :], 0, n - 1) if not closed else (cand[:, None] + offs[None, :]) % n
+    # (np.clip's values without its wrapper)
+    pos = np.minimum(np.maximum(cand[:, None] + offs[None, :], 0), n - 1) if not closed else (cand[:, None] + offs[None, :]) % n
     dp = p[pos] - p[cand][:, None, :]
     close = np.sqrt(np.add.reduce(dp * dp, axis=2)) <= d_max  # = np.linalg.norm(dp, axis=2)
     sharper = close & (wc < ca[:, None])

@@ -52,7 +52,7 @@ def _edge_offsets(grey_f: np.ndarray, line: np.ndarray, u_out: np.ndarray, plate
     offs = np.arange(-TRACK_HALF_WIDTH_PX, TRACK_HALF_WIDTH_PX + 0.5, 1.0)
     pts = np.rint(line[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int)
     inside = np.all((pts >= 0) & (pts <= np.array([w - 1, h - 1])), axis=(1, 2))
-    pts = np.clip(pts, 0, np.array([w - 1, h - 1]))
+    pts = np.minimum(np.maximum(pts, 0), np.array([w - 1, h - 1]))  # (np.clip's values)
     p = (grey_f[pts[..., 1], pts[..., 0]].astype(np.float64) - plate) / (beyond - plate)
     seen = inside & (p[:, :3].mean(1) < TRACK_LEVEL_SHARE) & (p[:, -3:].mean(1) > 1.0 - TRACK_LEVEL_SHARE)
     # a step's position from the area under its normalised profile (0 on the plate, 1 beyond)

@@ -476,7 +476,8 @@ def _nearest_corners(cxy, corners: dict, reach: float) -> dict:
     out = {}
     for side in (-1, 1):
         if len(cxy):
-            d = np.linalg.norm(cxy - corners[side], axis=1)
+            dv = cxy - corners[side]
+            d = np.sqrt(np.add.reduce(dv * dv, axis=1))  # = np.linalg.norm(dv, axis=1)
             i = int(np.argmin(d))
             if d[i] <= reach:
                 out[side] = cxy[i]
@@ -653,18 +654,24 @@ def _agreement_factors(end: _End, initial, settings: VisionSettings, grey) -> No
     """The ``agree`` factor (the sub-pixel SWP near the pixel and the coarse ones) and the
     ``saturation`` factor near the SWP."""
     ww, wh = settings.window_width, settings.window_height
-    d_fine = float(np.linalg.norm(end.swp - end.pixel_swp))
-    d_coarse = float(np.linalg.norm(end.swp - initial))
+    # (np.linalg.norm's dot and sqrt, np.clip's values and np.mean's exact count, without their wrappers)
+    d_fine = _norm2(end.swp - end.pixel_swp)
+    d_coarse = _norm2(end.swp - initial)
     half_win = 0.5 * min(ww, wh)
     step = end.jog if getattr(settings, "joint", "auto") in ("lap", "tee") else 0.0
-    end.factors["agree"] = float(_conf.fine_agreement(d_fine, step) * np.clip(1.2 - d_coarse / half_win, 0, 1))
+    end.factors["agree"] = float(_conf.fine_agreement(d_fine, step) * min(max(1.2 - d_coarse / half_win, 0), 1))
     if step > 0:
         end.strict["agree"] = float(_conf.fine_agreement(d_fine) * np.clip(1.2 - d_coarse / half_win, 0, 1))
     bx = _pixels_box(grey.shape, end.swp, 6)
     if bx is not None:
         patch = grey[bx[1] : bx[3], bx[0] : bx[2]]
-        sat = float(np.mean(patch >= 250))
-        end.factors["saturation"] = float(np.clip(1 - 4 * sat, 0, 1))
+        sat = np.count_nonzero(patch >= 250) / patch.size
+        end.factors["saturation"] = float(min(max(1 - 4 * sat, 0), 1))
+
+
+def _norm2(d: np.ndarray) -> float:
+    """np.linalg.norm of a 2-vector (its dot and sqrt, both correctly rounded)."""
+    return math.sqrt(d.dot(d))
 
 
 def _inside_image(end: _End, shape) -> _End:
@@ -884,7 +891,8 @@ def _fit_qualities(prof, res: dict, vals, wfit: float, corners_loc: dict) -> _Fi
         q.append(q_side[side])
         q_noise.append(_conf.fit_quality(st.rms, cst, _conf.EDGE_FIT_SCALE, noise))
         conts.append(cst)
-    fit_q = float(min(max(np.prod(q_noise) ** (1 / len(q_noise)) * 1.15, 0), 1))  # np.clip's value
+    # (math.prod: np.prod's left-to-right products of the three; np.clip's value)
+    fit_q = float(min(max(math.prod(q_noise) ** (1 / len(q_noise)) * 1.15, 0), 1))
     contrast_q = float(min(max(min(seam_contrast * max(wfit, 1.0), min(conts)) / (6 * noise + 1e-3), 0), 1))  # np.clip's value
     dt = corners_loc[1][1] - corners_loc[-1][1]
     sym_q = float(np.exp(-(((dt - wfit) / 1.5) ** 2)))

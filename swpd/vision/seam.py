@@ -425,7 +425,7 @@ def _open_seam(pts: np.ndarray, wts: np.ndarray, depth: float, ridge: np.ndarray
     length_px = max(s_hi - s_lo, 1.0)
     # half-resolution mask pixels each stand for 4; the pyrDown blur widens the mask ~2 px
     hw = float(scale * scale * curve.inliers.sum() / length_px / 2) - scale / 2
-    return _Seam(curve, pts, wts, float(np.clip(hw, 0.5, max_w)), False, depth, s_lo, s_hi, None), ""
+    return _Seam(curve, pts, wts, float(min(max(hw, 0.5), max_w)), False, depth, s_lo, s_hi, None), ""  # (np.clip's value)
 
 
 @dataclass(frozen=True)

@@ -63,12 +63,13 @@ def across_profile(grey_f: np.ndarray, points: np.ndarray, u_out: np.ndarray, si
     h, w = grey_f.shape
     lim = np.array([w - 1, h - 1])
     offs = np.arange(-PROFILE_HALF_WIDTH_PX, PROFILE_HALF_WIDTH_PX + 1, 1.0)
-    pts = np.clip(np.rint(points[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int), 0, lim)
+    # (np.clip's and np.diff's values below, without their wrappers)
+    pts = np.minimum(np.maximum(np.rint(points[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int), 0), lim)
     vals = grey_f[pts[..., 1], pts[..., 0]].astype(np.float64) * sign
     levels = _fit.axis_medians(vals, 0)
     # the pixel noise from neighbouring samples along the line (a robust spread of their
     # differences): not the texture's slower variation along it, nor a crossing's few jumps
-    d = np.diff(vals, axis=0) if len(vals) > 1 else np.zeros((1, vals.shape[1]))
+    d = vals[1:] - vals[:-1] if len(vals) > 1 else np.zeros((1, vals.shape[1]))
     noise = 1.4826 * _fit.fast_median(np.abs(d - _fit.fast_median(d))) / np.sqrt(2.0)
     return AcrossProfile(levels, 1.2533 * noise / np.sqrt(max(len(points), 1)))
 

@@ -636,7 +636,7 @@ def _report_ends(an: Analysis, end: _End, ewp: _End, cv: _fit.Curve, seam: _Seam
     det.source = end.source
     det.window = end.window
     det.factors = {k: round(float(v), 4) for k, v in end.factors.items()}
-    det.confidence = float(np.clip(end.confidence, 0, 1))
+    det.confidence = float(min(max(end.confidence, 0), 1))  # np.clip's value
     det.ok = det.confidence >= settings.min_confidence
     weakest = min(end.factors, key=end.factors.get) if end.factors else ""
     if not det.ok:
