@@ -229,15 +229,19 @@ def _coherent_pixels(ridge: np.ndarray, thr: float) -> _CoherentPixels | None:
         return None
     nz = nz.reshape(-1, 2)
     mx, my = nz[:, 0].astype(np.intp), nz[:, 1].astype(np.intp)
-    # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only
+    # structure tensor of the ridge map over 5x5 neighbourhoods, at the mask pixels only, from
+    # its central differences (float32, exact: whole grey steps) at the clipped neighbours
     # (flat indices, np.take: the same values as 2-D fancy indexing, half the time)
     hh, ww = ridge.shape
     # (np.clip's values on the integer indices, without its wrapper; the 5x5 offsets made once)
-    nyx = (np.minimum(np.maximum(my[:, None] + _OFFSETS_5X5_Y, 1), hh - 2) * ww
-           + np.minimum(np.maximum(mx[:, None] + _OFFSETS_5X5_X, 1), ww - 2))
-    rf = ridge.reshape(-1)
-    gx = rf.take(nyx + 1).astype(np.float32) - rf.take(nyx - 1)
-    gy = rf.take(nyx + ww).astype(np.float32) - rf.take(nyx - ww)
+    ny = np.minimum(np.maximum(my[:, None] + _OFFSETS_5X5_Y, 1), hh - 2)
+    nx = np.minimum(np.maximum(mx[:, None] + _OFFSETS_5X5_X, 1), ww - 2)
+    # d/dx at columns 1..ww-2 and d/dy at rows 1..hh-2, once over the map (cheaper than four
+    # takes of every neighbourhood's pixels)
+    ddx = cv2.subtract(ridge[:, 2:], ridge[:, :-2], dtype=cv2.CV_32F)
+    ddy = cv2.subtract(ridge[2:, :], ridge[:-2, :], dtype=cv2.CV_32F)
+    gx = ddx.reshape(-1).take(ny * (ww - 2) + (nx - 1))
+    gy = ddy.reshape(-1).take((ny - 1) * ww + nx)
     a_, b_, c_ = (gx * gx).sum(1), (gy * gy).sum(1), (gx * gy).sum(1)
     coherent = np.sqrt((a_ - b_) ** 2 + 4 * c_ * c_) > 0.45 * (a_ + b_ + 1e-6)
     mask = np.zeros_like(mask_all)
@@ -436,6 +440,13 @@ class _LineMap:
     rm: _RidgeMap
     pix: _CoherentPixels | None
     comps: _Components | None
+    #: scale -> the map's closing and table level (:class:`.seam_on_table.ClosingTable`), made on first use
+    closings: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def closing_table(self, scale: int) -> _seam_on_table.ClosingTable:
+        if scale not in self.closings:
+            self.closings[scale] = _seam_on_table.ClosingTable(_seam_on_table.coarse_closing(self.rm.half, self.rm.ridge, scale))
+        return self.closings[scale]
 
 
 def _line_map(grey: np.ndarray, settings: VisionSettings, scale: int) -> _LineMap:
@@ -484,7 +495,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     _weigh_by_plate_sides(comps, score, top, rm.half, scale)
     # a line with the table on both sides (a wire, a slot, the gap between clamps) is no seam
     score[_seam_on_table.table_lines(comps, top[np.argsort(-score[top], kind="stable")],
-                                     _seam_on_table.coarse_closing(rm.half, rm.ridge, scale), rank + 1).on_table] = 0
+                                     lines.closing_table(scale), rank + 1).on_table] = 0
     best = int(top[np.argmax(score[top])])
     if rank:
         ranked = top[np.argsort(-score[top], kind="stable")]

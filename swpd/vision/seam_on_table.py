@@ -19,6 +19,7 @@ holds most of the image border (a workpiece filling the view makes its own level
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -55,14 +56,33 @@ class TableVeto:
     shares: dict[int, float]   # per weighed candidate: the share of its points with table on both sides
 
 
-def table_lines(comps, ranked: np.ndarray, closing: np.ndarray, wanted: int = 1) -> TableVeto:
+class ClosingTable:
+    """A view's closing (:func:`coarse_closing`) with its table level and whether it has plate
+    regions, each made on first use and kept: the seam search's passes over one line map (the
+    first pass, the retried ranks) look at the same ones."""
+
+    def __init__(self, closing: np.ndarray):
+        self.closing = closing
+
+    @functools.cached_property
+    def table(self) -> _plate_region.TableLevel:
+        return _plate_region.table_level(self.closing)
+
+    @functools.cached_property
+    def has_plate_regions(self) -> bool:
+        return bool(_plate_region.plate_regions(self.closing, self.table).regions)
+
+
+def table_lines(comps, ranked: np.ndarray, closing, wanted: int = 1) -> TableVeto:
     """The candidates of ``ranked`` (component labels of ``comps``, a :class:`~.seam._Components`,
     best first) that lie on the table, as told by the plate regions of ``closing`` (the view's
-    closing at CLOSING_SCALE, :func:`coarse_closing`). Looked at in rank order until ``wanted``
-    candidates are kept: the ones after them cannot change the choice."""
+    closing at CLOSING_SCALE, :func:`coarse_closing`, or a :class:`ClosingTable` of it). Looked
+    at in rank order until ``wanted`` candidates are kept: the ones after them cannot change the
+    choice."""
     if not len(ranked):
         return TableVeto(False, [], {})
-    table = _plate_region.table_level(closing)
+    view = closing if isinstance(closing, ClosingTable) else ClosingTable(closing)
+    table = view.table
     if table.border_at_table() < TABLE_BORDER_HOLD:
         return TableVeto(False, [], {})
     shares: dict[int, float] = {}
@@ -74,7 +94,7 @@ def table_lines(comps, ranked: np.ndarray, closing: np.ndarray, wanted: int = 1)
         elif len(shares) - len(vetoed) >= wanted:
             break
     # (the regions' connected areas only when a line would be vetoed: most views have none)
-    if vetoed and not _plate_region.plate_regions(closing, table).regions:
+    if vetoed and not view.has_plate_regions:
         return TableVeto(False, [], shares)
     return TableVeto(True, vetoed, shares)
 
