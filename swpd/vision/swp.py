@@ -155,6 +155,7 @@ from . import fit as _fit
 from . import joint_evidence as _joint_evidence
 from . import one_sided as _one_sided
 from . import relative_seam as _relative_seam
+from . import hairline_seam as _hairline_seam
 from . import seam_end as _seam_end
 from . import seam_resumes as _seam_resumes
 from . import end_profile as _end_profile
@@ -302,6 +303,8 @@ class Analysis:
     strict_factors: dict = field(default_factory=dict)
     # the image's dark-line maps, shared by every seam search in it (:class:`.seam.LineMaps`)
     line_maps: LineMaps | None = None
+    # the seam was found only by the hairline search (:mod:`.hairline_seam`)
+    hairline: bool = False
 
 
 #: The second seam pass (vision.joint tee) replaces a doubtful SWP of the first only when it
@@ -367,7 +370,7 @@ def _analyse_as_inferred_joint(an: Analysis, settings: VisionSettings, reference
     """Auto mode, the view refused as the joint it was taken for: the images tell the joint
     (:func:`_joints_to_infer`); the first inferred joint found confidently, else ``an``."""
     d = an.detection
-    for alt in _joints_to_infer(d, settings.min_confidence):
+    for alt in _hairline_seam.joints_to_infer(_joints_to_infer(d, settings.min_confidence), an.hairline):
         fresh = Analysis(ImageDetection(timings_ms=dict(d.timings_ms)), an.grey, line_maps=an.line_maps)
         an_alt = _analyse_joint(fresh, replace(settings, joint=alt), reference_px, t0)
         if an_alt.detection.ok and _joint_evidence.inferred_confident(
@@ -445,6 +448,10 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
     found = _relative_seam.find_relative_seam(an.grey, settings, an.line_maps)
     an.detection.timings_ms["seam_relative"] = (time.perf_counter() - t) * 1e3
     if found.seam is None:
+        hairline = _hairline_seam.find_hairline_seam(an.grey, settings, an.line_maps)
+        if hairline.seam is not None:
+            an.hairline = True
+            return _analyse_seam(an, hairline.seam, settings, reference_px, t0)
         _fail(an.detection, why, t0)
         return an
     an = _analyse_seam(an, found.seam, settings, reference_px, t0)
