@@ -14,7 +14,7 @@ full-resolution pass itself), this search is the full-resolution thin-line pass 
 own noise, the component rules, the bright-hull weighing and the table-line veto of the main
 search), and keeps its line only when
 
-- it is a hairline: its half width, measured from its pixels, is at most HAIRLINE_HALF_WIDTH_PX.
+- it is a hairline: its mask's half width is at most HAIRLINE_HALF_WIDTH_PX (~2.6 px wide).
   A wider line keeps its depth at half resolution: the first pass saw it and refused it (for
   its shape or its depth), and it is not asked again here (a clamp's lower edge seen on a plate,
   1.2 px half width, was taken for the seam and located 41 px from the SWP, dev seed 1042);
@@ -36,10 +36,10 @@ from . import relative_seam as _relative_seam
 from . import seam as _seam
 from . import seam_on_table as _seam_on_table
 
-#: A hairline's half width (px) is at most this (:attr:`.seam._Seam.half_width`, measured from its
-#: pixels: 0.5-0.6 px on the hairline seams of the dev seeds, 1.2 px and more on the edges of
-#: clamps and plates the thin pass found instead)
-HAIRLINE_HALF_WIDTH_PX = 1.0
+#: A hairline's half width (px) is at most this (:attr:`.seam._Seam.half_width`, from its mask
+#: pixels' count per unit length, at least 0.5: 0.50-0.58 px on the hairline seams the dev seeds'
+#: thin pass found; a clamp's edge it found instead, answered 41 px off, 1.19 px)
+HAIRLINE_HALF_WIDTH_PX = 0.8
 #: The sides are sampled this far (full-resolution px) across the line, at most this many points
 SIDE_OFFSET_PX = 8.0
 SIDE_SAMPLES = 200

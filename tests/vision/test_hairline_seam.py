@@ -1,0 +1,73 @@
+"""The third-chance seam search for hairline gaps (:mod:`swpd.vision.hairline_seam`).
+
+Synthetic views with exact truth, drawn at 4x and averaged down (full-resolution pixel k covers
+[k - 0.5, k + 0.5]): a dark table (50) and two bright plates (170) over x 300-520, y 150-330,
+meeting at a 1 px hairline gap (grey 120) along y 239.0-240.0. The plates end at x = 519.75: the
+SWP is (519.75, 239.5). The gap is too thin and shallow for the half-resolution ridge map: the
+main and the relative searches find no line.
+"""
+
+import cv2
+import numpy as np
+import pytest
+
+from swpd.config import VisionSettings
+from swpd.vision import hairline_seam, relative_seam, seam, swp
+
+SS = 4
+SWP = (519.75, 239.5)
+
+
+def _view(gap_level=120.0, gap_px=1, plates=True, table_line=False, seed=1):
+    rng = np.random.default_rng(seed)
+    img = np.full((480 * SS, 640 * SS), 50.0)
+    if plates:
+        cv2.rectangle(img, (300 * SS, 150 * SS), (520 * SS, 330 * SS), 170.0, -1)
+        y0 = int((240 - gap_px / 2) * SS)
+        cv2.rectangle(img, (300 * SS, y0), (520 * SS, y0 + gap_px * SS - 1), gap_level, -1)
+    if table_line:   # a thin dark line on the table alone (a scratch, a thin wire)
+        cv2.line(img, (100 * SS, 240 * SS), (400 * SS, 250 * SS), 10.0, SS)
+    img = cv2.resize(img, (640, 480), interpolation=cv2.INTER_AREA)
+    img = cv2.GaussianBlur(img, (0, 0), 0.8) + rng.normal(0, 2.5, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_hairline_found_where_the_other_searches_find_none(seed):
+    grey, settings = _view(seed=seed), VisionSettings()
+    assert seam._find_seam(grey, settings)[0] is None
+    assert relative_seam.find_relative_seam(grey, settings).seam is None
+    found = hairline_seam.find_hairline_seam(grey, settings)
+    assert found.seam is not None, found.reason
+    assert found.half_width <= hairline_seam.HAIRLINE_HALF_WIDTH_PX
+    assert found.on_workpiece >= 0.95
+    assert np.all(np.abs(found.seam.points[:, 1] - 239.5) <= 2.0)
+    ends = np.sort(found.seam.curve.point_at(np.array([found.seam.s_lo, found.seam.s_hi]))[:, 0])
+    assert ends[0] <= 310.0 and ends[1] >= 505.0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_hairline_swp_located(seed):
+    # the old detector: "no seam" on these views
+    det = swp.detect_swp(_view(seed=seed), VisionSettings())
+    assert det.ok, det.reason
+    assert abs(det.swp_px[0] - SWP[0]) <= 0.6 and abs(det.swp_px[1] - SWP[1]) <= 0.6
+
+
+def test_a_thin_line_on_the_table_is_no_hairline_seam():
+    found = hairline_seam.find_hairline_seam(_view(plates=False, table_line=True), VisionSettings())
+    assert found.seam is None and found.reason.startswith("no seam")
+    assert found.on_workpiece < 0.2
+
+
+def test_a_wide_line_is_no_hairline():
+    # a 2 px gap 80 grey deep is the first pass's line: the thin pass's mask of it is ~3 px wide
+    grey = _view(gap_level=90.0, gap_px=2)
+    assert seam._find_seam(grey, VisionSettings())[0] is not None
+    found = hairline_seam.find_hairline_seam(grey, VisionSettings())
+    assert found.seam is None and found.half_width > hairline_seam.HAIRLINE_HALF_WIDTH_PX
+
+
+def test_no_lap_inferred_on_a_hairline():
+    assert hairline_seam.joints_to_infer(("lap", "tee"), hairline=True) == ("tee",)
+    assert hairline_seam.joints_to_infer(("lap", "tee"), hairline=False) == ("lap", "tee")
