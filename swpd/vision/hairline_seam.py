@@ -9,19 +9,21 @@ cells, dev seeds 1000-1299: of the 76 qualified images refused "no seam", the ha
 ridge on the true seam was 3-15 grey deep on the hairline ones, below thresholds of 15-83.
 
 Run only where both searches find no line (any joint but tee: a tee's analysis runs the
-full-resolution pass itself), this search is the full-resolution thin-line pass of
-:func:`.seam._find_thin_seam` (a small structuring element, the threshold against the map's
-own noise, the component rules, the bright-hull weighing and the table-line veto of the main
-search), and keeps its line only when
+full-resolution pass itself), this search takes the dark lines of the full-resolution
+thin-line map (:func:`.seam._find_thin_seam`'s: a small structuring element, the threshold
+against the map's own noise), scores them by the main search's rules (long, thin, deeper than
+the map's noise, not running out of the view at both ends, not one of a periodic row), and
+keeps the best whose two sides lie on the workpiece - off the table's level along most of its
+length (the rule of :mod:`.relative_seam`), where the view tells the table from the workpiece
+(the table's level holds most of the image border). Either polarity: the thin pass's own choice
+weighs the lines by the brightness beside them, which takes a clamp's edge on a bright plate, or
+a streak on a bright table, over a hairline between darker plates (dev seed 1042: a clamp's
+lower edge, located 41 px from the SWP, confidently). A plate's end wall seen edge-on, a wire
+or a slot on the table have the table on one side or both.
 
-- it is a hairline: its mask's half width is at most HAIRLINE_HALF_WIDTH_PX (~2.6 px wide).
-  A wider line keeps its depth at half resolution: the first pass saw it and refused it (for
-  its shape or its depth), and it is not asked again here (a clamp's lower edge seen on a plate,
-  1.2 px half width, was taken for the seam and located 41 px from the SWP, dev seed 1042);
-- both its sides lie on the workpiece, either polarity: off the table's level along most of
-  its length (the rule of :mod:`.relative_seam`, ON_WORKPIECE_SHARE), where the view tells the
-  table from the workpiece (the table's level holds most of the image border). A plate's end
-  wall seen edge-on, a wire or a slot on the table have the table on one side or both.
+Answers on a seam between plates darker than the table are refused as the relative search's
+are (:func:`.relative_seam.weigh_dark_plate_end`): the end stages take such a plate's end face
+for its top edge whichever search found the seam.
 """
 
 from __future__ import annotations
@@ -36,65 +38,54 @@ from . import relative_seam as _relative_seam
 from . import seam as _seam
 from . import seam_on_table as _seam_on_table
 
-#: A hairline's half width (px) is at most this (:attr:`.seam._Seam.half_width`, from its mask
-#: pixels' count per unit length, at least 0.5: 0.50-0.58 px on the hairline seams the dev seeds'
-#: thin pass found; a clamp's edge it found instead, answered 41 px off, 1.19 px)
-HAIRLINE_HALF_WIDTH_PX = 0.8
-#: The sides are sampled this far (full-resolution px) across the line, at most this many points
-SIDE_OFFSET_PX = 8.0
-SIDE_SAMPLES = 200
+#: How many of the best-scored thin lines are weighed (as the relative search: relative_seam.POOL)
+POOL = 5
 
 
 @dataclass
 class HairlineSeam:
-    """The hairline search's seam (None: none kept, ``reason`` says why), the half width of the
-    thin pass's line and the share of its points with the workpiece on both sides."""
+    """The hairline search's seam (None: none kept, ``reason`` says why), the half width of its
+    line, and the levels beside it and of the table (on the first pass's closing)."""
 
     seam: _seam._Seam | None
     reason: str
     half_width: float = 0.0
-    on_workpiece: float = 0.0
+    side_level: float = 0.0
+    table_level: float = 0.0
+
+    @property
+    def plates_darker(self) -> bool:
+        """The plates beside the seam are darker than the table (dark plates on a bright table:
+        :func:`.relative_seam.weigh_dark_plate_end` applies)."""
+        return self.seam is not None and self.side_level < self.table_level
 
 
 def find_hairline_seam(grey: np.ndarray, settings: VisionSettings,
                        maps: "_seam.LineMaps | None" = None) -> HairlineSeam:
     """The seam as a hairline found at full resolution with the workpiece on both sides (module
     docstring); ``maps``: the image's line maps (the thin-line pass's map is kept there)."""
-    seam, why = _seam._find_thin_seam(grey, settings, maps)
-    if seam is None:
-        return HairlineSeam(None, why)
-    if seam.closed or seam.half_width > HAIRLINE_HALF_WIDTH_PX:
-        return HairlineSeam(None, "no seam: the thin line found is no hairline", seam.half_width)
+    lines = maps.at(grey, settings, 1) if maps is not None else _seam._line_map(grey, settings, 1)
+    comps = lines.comps
+    if comps is None:
+        return HairlineSeam(None, "no seam: no dark line in the image")
     # (the table's level on the first pass's closing, as the relative search tells it: the thin
     # pass's small element leaves a holed or slotted table's texture in its closing)
     rm = maps.at(grey, settings, 2).rm if maps is not None else _seam._ridge_map(grey, settings, 2)
     table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
     if table.border_at_table() < _seam_on_table.TABLE_BORDER_HOLD:
-        return HairlineSeam(None, "no seam: the view does not tell the table from the workpiece", seam.half_width)
-    share = workpiece_sides_share(seam, table)
-    if share < _relative_seam.ON_WORKPIECE_SHARE:
-        return HairlineSeam(None, "no seam: the thin line found has the table beside it", seam.half_width, share)
-    return HairlineSeam(seam, "", seam.half_width, share)
-
-
-def workpiece_sides_share(seam: _seam._Seam, table: _plate_region.TableLevel) -> float:
-    """The share of points along ``seam`` (between its ends) whose two sides, SIDE_OFFSET_PX
-    across the curve, both lie off ``table``'s level (on its smoothed closing at
-    :data:`.seam_on_table.CLOSING_SCALE`)."""
-    s = np.linspace(seam.s_lo, seam.s_hi, SIDE_SAMPLES)
-    pts = seam.curve.point_at(s)
-    tangent = np.gradient(pts, axis=0)
-    tangent /= np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-9)[:, None]
-    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    scale = _seam_on_table.CLOSING_SCALE
-    hh, ww = table.smooth.shape
-    on_workpiece = np.ones(len(s), bool)
-    for sgn in (-1.0, 1.0):
-        q = (pts + sgn * SIDE_OFFSET_PX * normal) / scale
-        qx = np.clip(np.rint(q[:, 0]), 0, ww - 1).astype(np.intp)
-        qy = np.clip(np.rint(q[:, 1]), 0, hh - 1).astype(np.intp)
-        on_workpiece &= ~table.at_table(table.smooth[qy, qx])
-    return float(on_workpiece.mean())
+        return HairlineSeam(None, "no seam: the view does not tell the table from the workpiece")
+    score = _seam._component_scores(comps, lines.rm, grey, settings, 1, _seam.SECOND_PASS_DEPTH_MAD, 0)
+    top = np.argsort(-score, kind="stable")[:POOL]
+    best = _relative_seam._best_on_workpiece(comps, top[score[top] > 0], table)
+    if best is None:
+        return HairlineSeam(None, "no seam: no thin line with the workpiece on both sides")
+    pts, wts = _seam._seam_pixels(comps, lines.pix, best.label, lines.rm.half, 1)
+    seam, why = _seam._component_seam(comps, lines.pix, best.label, pts, wts, lines.rm.ridge, settings, 1)
+    if seam is None:
+        return HairlineSeam(None, why)
+    if seam.closed:   # (a closed seam has its own search: the main one's ellipse)
+        return HairlineSeam(None, "no seam: the thin line found is closed", seam.half_width)
+    return HairlineSeam(seam, "", seam.half_width, best.side_level, best.table_level)
 
 
 def joints_to_infer(joints: tuple[str, ...], hairline: bool) -> tuple[str, ...]:

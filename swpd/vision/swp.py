@@ -451,7 +451,9 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
         hairline = _hairline_seam.find_hairline_seam(an.grey, settings, an.line_maps)
         if hairline.seam is not None:
             an.hairline = True
-            return _analyse_seam(an, hairline.seam, settings, reference_px, t0)
+            an = _analyse_seam(an, hairline.seam, settings, reference_px, t0)
+            _relative_seam.weigh_dark_plate_end(an.detection, hairline, settings.min_confidence)
+            return an
         _fail(an.detection, why, t0)
         return an
     an = _analyse_seam(an, found.seam, settings, reference_px, t0)
