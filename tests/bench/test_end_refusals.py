@@ -1,0 +1,51 @@
+"""bench/end_refusals.py: the truth's SWP placed against the end of the followed seam line, and
+the cause classes its docstring names; dev seeds only."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def tool():
+    spec = importlib.util.spec_from_file_location("end_refusals", ROOT / "bench" / "end_refusals.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["end_refusals"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_offset_in_the_lines_frame(tool):
+    # a line heading up-left at 30 deg; the truth 10 px beyond its end and 2 px to its left (+normal)
+    u = np.array([-np.cos(np.radians(30)), -np.sin(np.radians(30))])
+    nrm = np.array([-u[1], u[0]])
+    end = np.array([200.0, 150.0])
+    off = tool.end_offset(end + 10 * u + 2 * nrm, end, 3 * u)  # the direction need not be a unit vector
+    assert off.along == pytest.approx(10.0)
+    assert off.across == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(("along", "across", "cause"), [
+    (0.5, 0.3, "at the end"), (-5.9, 3.9, "at the end"), (6.1, 0.0, "stops short"),
+    (-6.1, 0.0, "runs past the end"), (0.0, 4.1, "another line"), (-300.0, -50.0, "another line")])
+def test_causes(tool, along, across, cause):
+    assert tool.cause_of(tool.EndOffset(along, across)) == cause
+
+
+def test_no_line(tool):
+    assert tool.cause_of(None) == "no line"
+
+
+def test_test_range_refused(tool, capsys):
+    from swpd.sim import random_scene
+
+    with pytest.raises(SystemExit):
+        tool.main(["--start", str(random_scene.TEST_SEEDS.start), "--count", "1"])
+    assert "dev seeds only" in capsys.readouterr().err
