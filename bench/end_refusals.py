@@ -4,8 +4,9 @@ For every qualified random cell image (``swpd.sim.random_scene``, exact truth) t
 refuses with "no workpiece boundary found at the seam end", this places the seam line the
 detector followed against the truth at the SWP end the end stage looked at:
 
-- *another line*: the line's end lies more than ACROSS_PX across from the true seam line (a
-  table slot, a plate's outline, a tee's web face was taken for the seam: the seam finder's);
+- *another line*: the line's end lies more than ACROSS_PX across from the true SWP, or the line
+  heads more than ANGLE_DEG off the true seam's direction (a table slot, a plate's outline or end
+  face, a tee's web face was taken for the seam: the seam finder's);
 - *runs past the end*: the true line, its ridge running on more than ALONG_PX beyond the SWP
   (onto a tab, the table, another plate's gap): the boundary search looks at the wrong place;
 - *stops short*: the true line, its ridge ending more than ALONG_PX before the SWP (a tack
@@ -43,6 +44,8 @@ from swpd.vision.end import _end_curve  # noqa: E402
 
 #: A seam line whose end lies farther than this (px) across from the true SWP is another line
 ACROSS_PX = 4.0
+#: A line heading more than this (deg) off the true seam's direction (SWP to EWP) is another line
+ANGLE_DEG = 20.0
 #: A ridge ending farther than this (px) along the seam from the true SWP runs past it or stops short
 ALONG_PX = 6.0
 NO_BOUNDARY = "no workpiece boundary found"
@@ -52,10 +55,11 @@ NO_BOUNDARY = "no workpiece boundary found"
 class EndOffset:
     """The true SWP relative to the end of the seam line the end stage looked at (px):
     ``along`` the line's direction outwards (positive: the SWP lies beyond the ridge's end),
-    ``across`` it."""
+    ``across`` it, and the angle (deg) between the line and the true seam."""
 
     along: float
     across: float
+    angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -68,18 +72,24 @@ class Refusal:
     cause: str
 
 
-def end_offset(truth_px, end_px, outward) -> EndOffset:
-    """``truth_px`` in the frame of a seam line ending at ``end_px`` heading ``outward``."""
+def end_offset(truth_px, end_px, outward, truth_ewp_px=None) -> EndOffset:
+    """``truth_px`` in the frame of a seam line ending at ``end_px`` heading ``outward``; with
+    ``truth_ewp_px``, the angle between the line and the true seam (SWP to EWP, as a line)."""
     u = np.asarray(outward, np.float64) / np.linalg.norm(outward)
     d = np.asarray(truth_px, np.float64) - np.asarray(end_px, np.float64)
-    return EndOffset(float(d @ u), float(d @ np.array([-u[1], u[0]])))
+    angle = 0.0
+    if truth_ewp_px is not None:
+        seam = np.asarray(truth_px, np.float64) - np.asarray(truth_ewp_px, np.float64)
+        cos = abs(float(seam @ u)) / max(float(np.linalg.norm(seam)), 1e-9)
+        angle = float(np.degrees(np.arccos(min(cos, 1.0))))
+    return EndOffset(float(d @ u), float(d @ np.array([-u[1], u[0]])), angle)
 
 
 def cause_of(offset: EndOffset | None) -> str:
     """The cause class of the module docstring for an image whose ridge ends at ``offset``."""
     if offset is None:
         return "no line"
-    if abs(offset.across) > ACROSS_PX:
+    if abs(offset.across) > ACROSS_PX or offset.angle_deg > ANGLE_DEG:
         return "another line"
     if offset.along < -ALONG_PX:
         return "runs past the end"
@@ -88,7 +98,7 @@ def cause_of(offset: EndOffset | None) -> str:
     return "at the end"
 
 
-def _seam_end_offset(image, settings: VisionSettings, truth_px) -> EndOffset | None:
+def _seam_end_offset(image, settings: VisionSettings, truth_px, truth_ewp_px) -> EndOffset | None:
     """Where the seam the detector followed ends, relative to the truth (None: none followed)."""
     an = _swp.analyse(image, settings)
     seam = an.seam
@@ -96,7 +106,7 @@ def _seam_end_offset(image, settings: VisionSettings, truth_px) -> EndOffset | N
         return None
     at_hi, _ = _swp._swp_end_side(seam, an.grey.shape, settings)
     cv, s_end, _ = _end_curve(seam, at_hi)
-    return end_offset(truth_px, cv.point_at(np.array([s_end]))[0], cv.tangent_at(s_end))
+    return end_offset(truth_px, cv.point_at(np.array([s_end]))[0], cv.tangent_at(s_end), truth_ewp_px)
 
 
 def refusals_of(seed: int, base, cache: Path | None, reason: str) -> list[Refusal]:
@@ -113,7 +123,7 @@ def refusals_of(seed: int, base, cache: Path | None, reason: str) -> list[Refusa
         det = _swp.detect_swp(image, settings)
         if det.ok or reason not in det.reason:
             continue
-        offset = _seam_end_offset(image, settings, truth["swp_px"][side])
+        offset = _seam_end_offset(image, settings, truth["swp_px"][side], truth["ewp_px"][side])
         ends = f"{cell.tags.get('end_x0')}/{cell.tags.get('end_xL')}"
         out.append(Refusal(seed, side, str(cell.tags.get("polarity")), ends, offset, cause_of(offset)))
     return out
@@ -121,7 +131,8 @@ def refusals_of(seed: int, base, cache: Path | None, reason: str) -> list[Refusa
 
 def report(refusals: list[Refusal]) -> None:
     for r in refusals:
-        where = "-" if r.offset is None else f"along {r.offset.along:7.1f} across {r.offset.across:7.1f}"
+        where = "-" if r.offset is None else (f"along {r.offset.along:7.1f} across {r.offset.across:7.1f} "
+                                              f"angle {r.offset.angle_deg:5.1f}")
         print(f"  {r.seed} {r.side:5s} {r.polarity:15s} ends {r.ends:14s} {where}  {r.cause}")
     print(f"{len(refusals)} qualified images refused with no boundary; by polarity and cause:")
     table = Counter((r.polarity, r.cause) for r in refusals)

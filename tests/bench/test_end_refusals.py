@@ -39,6 +39,17 @@ def test_causes(tool, along, across, cause):
     assert tool.cause_of(tool.EndOffset(along, across)) == cause
 
 
+def test_another_direction(tool):
+    # a line through the true SWP, crossing the true seam (SWP -> EWP along +x) at 30 deg
+    u = np.array([np.cos(np.radians(30)), np.sin(np.radians(30))])
+    off = tool.end_offset([100.0, 50.0], np.array([100.0, 50.0]) + 40 * u, u, truth_ewp_px=[-100.0, 50.0])
+    assert off.angle_deg == pytest.approx(30.0)
+    assert abs(off.across) < 1e-9 and off.along == pytest.approx(-40.0)
+    assert tool.cause_of(off) == "another line"
+    # the same seam seen end on from the other end: a line, not a direction
+    assert tool.end_offset([0.0, 0.0], [-5.0, 0.0], [1.0, 0.0], truth_ewp_px=[-80.0, 0.0]).angle_deg == pytest.approx(0.0)
+
+
 def test_no_line(tool):
     assert tool.cause_of(None) == "no line"
 
