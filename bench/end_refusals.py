@@ -149,7 +149,8 @@ def main(argv=None) -> int:
     ap.add_argument("--calib", default=str(ROOT / "config" / "calibration.example.yaml"))
     args = ap.parse_args(argv)
     seeds = range(args.start, args.start + args.count)
-    if not 1 <= args.count <= 5000 or seeds.start not in random_scene.DEV_SEEDS or seeds[-1] not in random_scene.DEV_SEEDS:
+    dev = random_scene.DEV_SEEDS
+    if not 1 <= args.count <= 5000 or seeds.start not in dev or seeds[-1] not in dev:
         ap.error("dev seeds only (the test range is never looked at)")
     cv2.setNumThreads(1)
     base = calibration.load(args.calib)

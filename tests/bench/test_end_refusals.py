@@ -47,7 +47,8 @@ def test_another_direction(tool):
     assert abs(off.across) < 1e-9 and off.along == pytest.approx(-40.0)
     assert tool.cause_of(off) == "another line"
     # the same seam seen end on from the other end: a line, not a direction
-    assert tool.end_offset([0.0, 0.0], [-5.0, 0.0], [1.0, 0.0], truth_ewp_px=[-80.0, 0.0]).angle_deg == pytest.approx(0.0)
+    end_on = tool.end_offset([0.0, 0.0], [-5.0, 0.0], [1.0, 0.0], truth_ewp_px=[-80.0, 0.0])
+    assert end_on.angle_deg == pytest.approx(0.0)
 
 
 def test_no_line(tool):
