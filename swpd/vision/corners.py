@@ -135,7 +135,8 @@ def _without_sharper_neighbours(p: np.ndarray, best_alpha: np.ndarray, cand: np.
     wc = pad[cand[:, None] + np.arange(2 * r + 1)]  # the (2r+1)-windows centred on the candidates
     offs = np.arange(-r, r + 1)
     # (np.clip's values without its wrapper)
-    pos = np.minimum(np.maximum(cand[:, None] + offs[None, :], 0), n - 1) if not closed else (cand[:, None] + offs[None, :]) % n
+    at = cand[:, None] + offs[None, :]
+    pos = np.minimum(np.maximum(at, 0), n - 1) if not closed else at % n
     dp = p[pos] - p[cand][:, None, :]
     close = np.sqrt(np.add.reduce(dp * dp, axis=2)) <= d_max  # = np.linalg.norm(dp, axis=2)
     sharper = close & (wc < ca[:, None])

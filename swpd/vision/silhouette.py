@@ -64,7 +64,8 @@ def across_profile(grey_f: np.ndarray, points: np.ndarray, u_out: np.ndarray, si
     lim = np.array([w - 1, h - 1])
     offs = np.arange(-PROFILE_HALF_WIDTH_PX, PROFILE_HALF_WIDTH_PX + 1, 1.0)
     # (np.clip's and np.diff's values below, without their wrappers)
-    pts = np.minimum(np.maximum(np.rint(points[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int), 0), lim)
+    pts = np.rint(points[:, None, :] + offs[None, :, None] * u_out[None, None, :]).astype(int)
+    pts = np.minimum(np.maximum(pts, 0), lim)
     vals = grey_f[pts[..., 1], pts[..., 0]].astype(np.float64) * sign
     levels = _fit.axis_medians(vals, 0)
     # the pixel noise from neighbouring samples along the line (a robust spread of their
