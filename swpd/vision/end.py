@@ -25,6 +25,7 @@ from . import edge_slope as _edge_slope
 from . import faint_edge as _faint
 from . import fit as _fit
 from . import plate_corner as _plate_corner
+from . import tack_at_plate_end as _tack_at_plate_end
 from . import tack_boundary as _tack_boundary
 from .occlusion import _boundary_ends_at_plate
 from .frames import _local, _pixels_box
@@ -842,7 +843,10 @@ def _band_patch(grey_f, o, u, nrm, hw: float, beta: dict, half_box: int, tack_sp
     ms &= (sg >= s_from) & (np.abs(tu) <= half_t)
     if ms.sum() < 40:
         return None
-    prof = _fit.fit_seam_profile(sg[ms], tu[ms], vals[ms], width0=2 * hw, centre0=0.0, curvature=True)
+    # (a band seen on the tack's inner side only, or a sliver beyond it: its curvature would be
+    # extrapolated across the tack, :mod:`.tack_at_plate_end`)
+    curved = tack_span is None or _tack_at_plate_end.band_beyond_tack(sg[ms], s_b)
+    prof = _fit.fit_seam_profile(sg[ms], tu[ms], vals[ms], width0=2 * hw, centre0=0.0, curvature=curved)
     if prof is None or not prof.converged:
         return None
     return _BandPatch(sg, tu, vals, ms, prof)

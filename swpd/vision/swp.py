@@ -160,6 +160,7 @@ from . import seam_resumes as _seam_resumes
 from . import end_profile as _end_profile
 from . import tack_end as _tack_end
 from . import shallow_tack as _shallow_tack
+from . import tack_at_plate_end as _tack_at_plate_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
     FIRST_PASS_DEPTH_MAD,
@@ -574,6 +575,8 @@ def _locate_swp_end(an: Analysis, seam: _Seam, swp_at_hi: bool, settings: Vision
         beyond = _tack_end.end_beyond_tack(grey, seam, swp_at_hi, settings, edges, cache)
         if beyond is None:  # a tack that leaves the band shallower, its bead on the plates
             beyond = _shallow_tack.end_beyond_shallow_tack(grey, seam, swp_at_hi, settings, edges, cache)
+        if beyond is None:  # a tack reaching almost to the plates' end: no open band beyond it
+            beyond = _tack_at_plate_end.end_at_plate_end(grey, seam, swp_at_hi, settings, edges, cache)
         if beyond is not None:
             end, seam = beyond
             an.seam = seam
