@@ -17,7 +17,11 @@ and the plates must end within TACK_MAX_PX. The seam is then carried to just bef
 end along its own curve and the end located there as any other: the boundary from the edge
 chains there, the corners, the sub-pixel band fit with the tack left out of it (``tack_span``:
 the band before the tack gives the band's line), every confidence factor. Kept only when
-confident; tried only where every other rule found no boundary at the ridge's end.
+confident; tried only where every other rule found no boundary at the ridge's end, and only
+for a butt or V joint (or auto mode's butt analysis): a lap's or tee's tack fills the corner
+their models measure. Beyond the plates' end both sides read one surface: their levels must
+change the same way and by comparable amounts (MIN_CHANGE_SHARE), or the "seam" is a line along
+one plate's edge with the table beside it.
 """
 
 from __future__ import annotations
@@ -86,6 +90,14 @@ def _reference_levels(grey, curve, s_end: float, hw: float):
     return ref
 
 
+def _one_surface_beyond(levels: dict, ref: dict) -> bool:
+    """Both sides' levels changed the same way from their plates' (``ref``), the smaller change
+    at least MIN_CHANGE_SHARE of the larger: one surface lies beyond the end on both sides."""
+    change = [levels[side] - ref[side][0] for side in (-1, 1)]
+    small, large = sorted(abs(c) for c in change)
+    return change[0] * change[1] > 0 and small >= MIN_CHANGE_SHARE * large
+
+
 def find_plate_end(grey: np.ndarray, curve, s_end: float, hw: float) -> PlateEnd | None:
     """Walk outwards from the ridge's end ``s_end`` of ``curve`` (oriented outwards) to where the
     plates on both sides have left their level for the same one (the table beyond their end: a
@@ -113,8 +125,7 @@ def find_plate_end(grey: np.ndarray, curve, s_end: float, hw: float) -> PlateEnd
             plates_end = float(d) - run + _tack_end.STEP_PX
             if interrupted is None or interrupted >= plates_end - STOP_SHORT_PX:
                 return None
-            change = {side: levels[side] - ref[side][0] for side in (-1, 1)}
-            if change[1] * change[-1] <= 0 or min(map(abs, change.values())) < MIN_CHANGE_SHARE * max(map(abs, change.values())):
+            if not _one_surface_beyond(levels, ref):
                 return None  # one side's surface goes on (a line along one plate's edge, not a seam)
             return PlateEnd(interrupted, levels, plates_end)
     return None
