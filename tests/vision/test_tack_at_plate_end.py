@@ -67,3 +67,19 @@ def test_no_plate_end_for_a_line_along_one_plates_edge():
     img[238:243, 100:410] = 20           # the dark line, fading 10 px before the corner
     curve, s_end = _straight_curve(150.0, 409.0, 240.0)
     assert tack_at_plate_end.find_plate_end(img, curve, s_end, 2.0) is None
+
+
+def test_not_for_a_lap_or_tee_analysis():
+    # their tack fills the corner beside the step face or web their models measure
+    img, truth = _tacked(1.0, 16.0)
+    settings = VisionSettings()
+    seam, why = vswp._find_seam(img, settings)
+    assert seam is not None, why
+    edges = vswp._seam_edges(img, seam, settings)
+    at_hi, _ = vswp._swp_end_side(seam, img.shape, settings)
+    found = tack_at_plate_end.end_at_plate_end(img, seam, at_hi, settings, edges, {})
+    assert found is not None
+    assert np.linalg.norm(found[0].swp - truth["swp"]) < 1.0
+    for joint in ("lap", "tee"):
+        declared = VisionSettings(joint=joint)
+        assert tack_at_plate_end.end_at_plate_end(img, seam, at_hi, declared, edges, {}) is None
