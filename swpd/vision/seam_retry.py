@@ -10,6 +10,13 @@ border and a plate gives a plate edge at its end that the end tests cannot tell 
 (outside case_008: three such pieces located at confidence 0.77-0.89, 164-248 px from the SWP).
 A seam passed over for a slot shows both its ends. Also tried when the best line's end was
 refused as occluded (the occlusion test's covered line: a slot's end under a plate).
+
+When none of the ranked lines is found confidently, the line of the second-chance search
+(:mod:`.relative_seam`: depth relative to the level beside it, the workpiece on both sides) is
+the last one tried (:func:`reaches_an_end`): beside plates darker than the table the slots and
+the plates' outline set the main search's threshold above the seam's depth, so the seam is not
+among the ranked lines at all (random dev seeds: in 35 of the 65 views whose followed line was
+another line, the seam's ridge lies below that threshold everywhere).
 """
 
 from __future__ import annotations
@@ -60,3 +67,21 @@ def next_confident_seam(grey, settings, find_ranked, analyse_seam):
         if det.ok and det.confidence >= settings.min_confidence and det.ewp_px is not None:
             return an
     return None
+
+
+def reaches_an_end(first, relative) -> bool:
+    """The relative search's analysis (``relative``) replaces the best line's (``first``, refused
+    with no boundary at its end): its line is another one and the end stage located an SWP on it.
+
+    A line whose end meets a workpiece boundary is more like a seam than one whose end meets
+    none; the answer's confidence is then that of its own end (and the relative search's
+    ``dark_plate_end`` factor), so a doubtful one stays refused."""
+    if relative is None or relative.seam is None or relative.detection.swp_px is None:
+        return False
+    if first.seam is None:
+        return True
+    return not np.allclose(np.mean(relative.seam.points, axis=0), np.mean(first.seam.points, axis=0), atol=SAME_LINE_PX)
+
+
+#: Two lines whose points' centroids lie this close (px) are the same line
+SAME_LINE_PX = 3.0

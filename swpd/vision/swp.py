@@ -412,6 +412,10 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
                                         settings, reference_px, t0))
             if alt is not None:
                 return alt
+            if an.detection.reason.startswith(NO_BOUNDARY):
+                relative = _relative_seam_analysis(grey, settings, maps, reference_px, t0, tm)
+                if _seam_retry.reaches_an_end(an, relative):
+                    return relative
     if getattr(settings, "joint", "auto") != "tee":
         # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
         # misses that the later tests accept: it is a tee's)
@@ -448,6 +452,20 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
         _fail(an.detection, why, t0)
         return an
     an = _analyse_seam(an, found.seam, settings, reference_px, t0)
+    _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
+    return an
+
+
+def _relative_seam_analysis(grey, settings: VisionSettings, maps, reference_px, t0: float, tm: dict) -> Analysis | None:
+    """The analysis of the relative search's line (:mod:`.relative_seam`, its ``dark_plate_end``
+    factor applied), or None when it finds no line: the last line tried after the best one has
+    no boundary at its end (:func:`.seam_retry.reaches_an_end`)."""
+    t = time.perf_counter()
+    found = _relative_seam.find_relative_seam(grey, settings, maps)
+    tm["seam_relative"] = (time.perf_counter() - t) * 1e3
+    if found.seam is None:
+        return None
+    an = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), found.seam, settings, reference_px, t0)
     _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
     return an
 
