@@ -118,10 +118,11 @@ class _Candidate:
 
 
 def find_relative_seam(grey: np.ndarray, settings: VisionSettings,
-                       maps: "_seam.LineMaps | None" = None) -> RelativeSeam:
+                       maps: "_seam.LineMaps | None" = None, pool: int | None = POOL) -> RelativeSeam:
     """The seam as the best long, thin line deep relative to its closing with the workpiece on
     both sides (module docstring); ``maps``: the image's line maps (the main search's ridge map
-    is this one's start)."""
+    is this one's start); ``pool``: how many of the best-scored lines are weighed (None: all of
+    them, the best with the workpiece on both sides whatever its rank)."""
     none = RelativeSeam(None, "no seam: no long thin dark line in the image (nor one deep against the level beside it)")
     rr = relative_ridge_map(grey, settings, maps)
     rm = rr.relative
@@ -134,7 +135,7 @@ def find_relative_seam(grey: np.ndarray, settings: VisionSettings,
     if comps is None:
         return none
     score = _seam._component_scores(comps, rm, grey, settings, 2, DEPTH_MAD, 0)
-    top = np.argsort(-score)[:POOL]
+    top = np.argsort(-score)[:pool]
     top = top[score[top] > 0]
     if not len(top):
         return none

@@ -459,9 +459,10 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
 def _relative_seam_analysis(grey, settings: VisionSettings, maps, reference_px, t0: float, tm: dict) -> Analysis | None:
     """The analysis of the relative search's line (:mod:`.relative_seam`, its ``dark_plate_end``
     factor applied), or None when it finds no line: the last line tried after the best one has
-    no boundary at its end (:func:`.seam_retry.reaches_an_end`)."""
+    no boundary at its end (:func:`.seam_retry.reaches_an_end`). Every line is weighed, not only
+    the five best: the lines that outscore the seam there are slots and wires, often many."""
     t = time.perf_counter()
-    found = _relative_seam.find_relative_seam(grey, settings, maps)
+    found = _relative_seam.find_relative_seam(grey, settings, maps, pool=None)
     tm["seam_relative"] = (time.perf_counter() - t) * 1e3
     if found.seam is None:
         return None
