@@ -466,7 +466,8 @@ def _relative_seam_analysis(grey, settings: VisionSettings, maps, reference_px, 
     tm["seam_relative"] = (time.perf_counter() - t) * 1e3
     if found.seam is None:
         return None
-    an = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), found.seam, settings, reference_px, t0)
+    an = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), found.seam, settings,
+                       reference_px, t0)
     _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
     return an
 
