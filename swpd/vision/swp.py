@@ -161,6 +161,7 @@ from . import seam_resumes as _seam_resumes
 from . import end_profile as _end_profile
 from . import tack_end as _tack_end
 from . import shallow_tack as _shallow_tack
+from . import tack_at_plate_end as _tack_at_plate_end
 from .seam import (  # noqa: F401 (the seam stage's names, used here and by the tests)
     BEND_DEG,
     FIRST_PASS_DEPTH_MAD,
@@ -415,6 +416,10 @@ def _analyse_joint(an: Analysis, settings: VisionSettings, reference_px, t0: flo
                                         settings, reference_px, t0))
             if alt is not None:
                 return alt
+            if an.detection.reason.startswith(NO_BOUNDARY):
+                relative = _relative_seam_analysis(grey, settings, maps, reference_px, t0, tm)
+                if _seam_retry.reaches_an_end(an, relative):
+                    return relative
     if getattr(settings, "joint", "auto") != "tee":
         # (the thin-line pass costs ~10 ms and, on other joints, finds nothing the first pass
         # misses that the later tests accept: it is a tee's)
@@ -457,6 +462,22 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
         _fail(an.detection, why, t0)
         return an
     an = _analyse_seam(an, found.seam, settings, reference_px, t0)
+    _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
+    return an
+
+
+def _relative_seam_analysis(grey, settings: VisionSettings, maps, reference_px, t0: float, tm: dict) -> Analysis | None:
+    """The analysis of the relative search's line (:mod:`.relative_seam`, its ``dark_plate_end``
+    factor applied), or None when it finds no line: the last line tried after the best one has
+    no boundary at its end (:func:`.seam_retry.reaches_an_end`). Every line is weighed, not only
+    the five best: the lines that outscore the seam there are slots and wires, often many."""
+    t = time.perf_counter()
+    found = _relative_seam.find_relative_seam(grey, settings, maps, pool=None)
+    tm["seam_relative"] = (time.perf_counter() - t) * 1e3
+    if found.seam is None:
+        return None
+    an = _analyse_seam(Analysis(ImageDetection(timings_ms=dict(tm)), grey, line_maps=maps), found.seam, settings,
+                       reference_px, t0)
     _relative_seam.weigh_dark_plate_end(an.detection, found, settings.min_confidence)
     return an
 
@@ -585,6 +606,8 @@ def _locate_swp_end(an: Analysis, seam: _Seam, swp_at_hi: bool, settings: Vision
         beyond = _tack_end.end_beyond_tack(grey, seam, swp_at_hi, settings, edges, cache)
         if beyond is None:  # a tack that leaves the band shallower, its bead on the plates
             beyond = _shallow_tack.end_beyond_shallow_tack(grey, seam, swp_at_hi, settings, edges, cache)
+        if beyond is None:  # a tack reaching almost to the plates' end: no open band beyond it
+            beyond = _tack_at_plate_end.end_at_plate_end(grey, seam, swp_at_hi, settings, edges, cache)
         if beyond is not None:
             end, seam = beyond
             an.seam = seam
