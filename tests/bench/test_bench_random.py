@@ -3,22 +3,14 @@ says, and the test seed range cannot be mixed with dev seeds."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("bench_random", ROOT / "bench" / "bench_random.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_random"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+def bench(load_bench_script):
+    return load_bench_script("bench_random")
 
 
 def pair(bench, qualified, ok_l, ok_r, err_l, err_r):

@@ -3,23 +3,15 @@ the cause classes its docstring names; dev seeds only."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def tool():
-    spec = importlib.util.spec_from_file_location("end_refusals", ROOT / "bench" / "end_refusals.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["end_refusals"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+def tool(load_bench_script):
+    return load_bench_script("end_refusals")
 
 
 def test_offset_in_the_lines_frame(tool):
