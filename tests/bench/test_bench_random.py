@@ -3,9 +3,7 @@ says, and the test seed range cannot be mixed with dev seeds."""
 
 from __future__ import annotations
 
-
 import pytest
-
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,8 @@ the cause classes its docstring names; dev seeds only."""
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
-
 
 
 @pytest.fixture(scope="module")
