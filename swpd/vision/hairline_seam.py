@@ -33,7 +33,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import VisionSettings
-from . import plate_region as _plate_region
 from . import relative_seam as _relative_seam
 from . import seam as _seam
 from . import seam_on_table as _seam_on_table
@@ -70,8 +69,9 @@ def find_hairline_seam(grey: np.ndarray, settings: VisionSettings,
         return HairlineSeam(None, "no seam: no dark line in the image")
     # (the table's level on the first pass's closing, as the relative search tells it: the thin
     # pass's small element leaves a holed or slotted table's texture in its closing)
-    rm = maps.at(grey, settings, 2).rm if maps is not None else _seam._ridge_map(grey, settings, 2)
-    table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
+    half = maps.at(grey, settings, 2) if maps is not None else None
+    rm = half.rm if half is not None else _seam._ridge_map(grey, settings, 2)
+    table = _relative_seam.table_on_half_closing(rm, half)
     if table.border_at_table() < _seam_on_table.TABLE_BORDER_HOLD:
         return HairlineSeam(None, "no seam: the view does not tell the table from the workpiece")
     score = _seam._component_scores(comps, lines.rm, grey, settings, 1, _seam.SECOND_PASS_DEPTH_MAD, 0)

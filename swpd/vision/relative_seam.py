@@ -69,13 +69,22 @@ class RelativeRidge:
     table: _plate_region.TableLevel
 
 
+def table_on_half_closing(rm: "_seam._RidgeMap", line_map: "_seam._LineMap | None" = None) -> _plate_region.TableLevel:
+    """The table's level on the closing of the first pass's ridge map ``rm`` (half resolution):
+    the one the main search's table-line veto measured, when ``line_map`` (rm's) kept it."""
+    if line_map is not None:
+        return line_map.closing_table(2).table
+    return _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
+
+
 def relative_ridge_map(grey: np.ndarray, settings: VisionSettings,
                        maps: "_seam.LineMaps | None" = None) -> RelativeRidge:
     """The first pass's ridge map (half resolution) as a share of its closing, thresholded
     against its own noise (no share of its deepest line: that is a slot's or a hole's). (Its
     noise measured over the workpiece alone - off the table's level - was tried: 2 more seams
     found on the dev seeds, 5 more other lines, 4 of them beside bright plates.)"""
-    rm = maps.at(grey, settings, 2).rm if maps is not None else _seam._ridge_map(grey, settings, 2)
+    line_map = maps.at(grey, settings, 2) if maps is not None else None
+    rm = line_map.rm if line_map is not None else _seam._ridge_map(grey, settings, 2)
     closing = cv2.add(rm.half, rm.ridge)
     share = rm.ridge.astype(np.float32) / np.maximum(closing.astype(np.float32), MIN_LEVEL)
     rel = np.clip(share * RELATIVE_SCALE + 0.5, 0, 255).astype(np.uint8)
@@ -90,7 +99,7 @@ def relative_ridge_map(grey: np.ndarray, settings: VisionSettings,
     # (the map is not cut to the workpiece's pixels, off the table's level: a slot's pieces beside
     # the plates then no longer run out of the view, and 11 more other lines were found on the dev
     # seeds, 3 beside bright plates)
-    table = _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
+    table = table_on_half_closing(rm, line_map)
     return RelativeRidge(_seam._RidgeMap(rm.half, rel, med, mad, thr, float(rel.max())), rm.ridge, table)
 
 
