@@ -189,15 +189,17 @@ def _sides_on_workpiece(comps, lb: int, table: _plate_region.TableLevel) -> tupl
 DARK_PLATE_END = 0.3
 
 
-def weigh_dark_plate_end(det, found: RelativeSeam, min_confidence: float) -> None:
+def weigh_dark_plate_end(det, found: RelativeSeam, min_confidence: float,
+                         found_as: str = "only against its plates' own level") -> None:
     """An answer (``det``, an :class:`~swpd.vision.swp.ImageDetection`) on ``found``'s seam
-    between plates darker than the table gets the ``dark_plate_end`` factor (DARK_PLATE_END)."""
+    between plates darker than the table gets the ``dark_plate_end`` factor (DARK_PLATE_END);
+    ``found_as`` says in a refusal's reason how the fallback search found the seam."""
     if not det.ok or not found.plates_darker:
         return
     det.factors["dark_plate_end"] = DARK_PLATE_END
     det.confidence = float(np.clip(det.confidence * DARK_PLATE_END, 0, 1))
     det.ok = det.confidence >= min_confidence
     if not det.ok:
-        det.reason = (f"low confidence ({det.confidence:.2f}): dark_plate_end; the seam was found only against its "
-                      f"plates' own level, between plates darker than the table: their end face cannot be told "
+        det.reason = (f"low confidence ({det.confidence:.2f}): dark_plate_end; the seam was found {found_as}, "
+                      f"between plates darker than the table: their end face cannot be told "
                       f"from their top edge")

@@ -457,7 +457,8 @@ def _relative_seam_instead(an: Analysis, settings: VisionSettings, reference_px,
         if hairline.seam is not None:
             an.hairline = True
             an = _analyse_seam(an, hairline.seam, settings, reference_px, t0)
-            _relative_seam.weigh_dark_plate_end(an.detection, hairline, settings.min_confidence)
+            _relative_seam.weigh_dark_plate_end(an.detection, hairline, settings.min_confidence,
+                                                 "only as a hairline at full resolution")
             return an
         _fail(an.detection, why, t0)
         return an

@@ -96,3 +96,16 @@ def test_the_line_with_the_workpiece_beside_it_beats_a_brighter_sided_one():
 def test_no_lap_inferred_on_a_hairline():
     assert hairline_seam.joints_to_infer(("lap", "tee"), hairline=True) == ("tee",)
     assert hairline_seam.joints_to_infer(("lap", "tee"), hairline=False) == ("lap", "tee")
+
+
+def test_a_dark_plate_refusal_on_a_hairline_says_how_the_seam_was_found(monkeypatch):
+    # the relative search left out (as where its relative map keeps no line): the hairline search
+    # finds the seam between dark plates, and the refusal names that search, not the relative one
+    grey = _view(gap_level=30.0, plate=80.0, table=200.0, seed=1)
+    monkeypatch.setattr(relative_seam, "find_relative_seam",
+                        lambda *a, **k: relative_seam.RelativeSeam(None, "no seam: left out by the test"))
+    an = swp.analyse(grey, VisionSettings())
+    assert an.hairline and not an.detection.ok
+    assert "dark_plate_end" in an.detection.reason
+    assert "as a hairline at full resolution" in an.detection.reason
+    assert "against its plates' own level" not in an.detection.reason
