@@ -73,7 +73,7 @@ def table_on_half_closing(rm: "_seam._RidgeMap", line_map: "_seam._LineMap | Non
     """The table's level on the closing of the first pass's ridge map ``rm`` (half resolution):
     the one the main search's table-line veto measured, when ``line_map`` (rm's) kept it."""
     if line_map is not None:
-        return line_map.closing_table(2).table
+        return line_map.closing_table.table
     return _plate_region.table_level(_seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
 
 

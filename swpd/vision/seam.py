@@ -10,6 +10,7 @@ fitted with an ellipse.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -440,20 +441,20 @@ class _LineMap:
     rm: _RidgeMap
     pix: _CoherentPixels | None
     comps: _Components | None
-    #: scale -> the map's closing and table level (:class:`.seam_on_table.ClosingTable`), made on first use
-    closings: dict = field(default_factory=dict, compare=False, repr=False)
+    scale: int
 
-    def closing_table(self, scale: int) -> _seam_on_table.ClosingTable:
-        if scale not in self.closings:
-            self.closings[scale] = _seam_on_table.ClosingTable(_seam_on_table.coarse_closing(self.rm.half, self.rm.ridge, scale))
-        return self.closings[scale]
+    @functools.cached_property
+    def closing_table(self) -> _seam_on_table.ClosingTable:
+        """The map's closing and its table level, made on first use: the first pass, the retried
+        ranks and the fallback searches over this map look at the same ones."""
+        return _seam_on_table.ClosingTable(_seam_on_table.coarse_closing(self.rm.half, self.rm.ridge, self.scale))
 
 
 def _line_map(grey: np.ndarray, settings: VisionSettings, scale: int) -> _LineMap:
     rm = _ridge_map(grey, settings, scale)
     pix = _coherent_pixels(rm.ridge, rm.thr) if rm.rmax >= 8.0 else None
     comps = _components(rm.ridge, pix, scale) if pix is not None else None
-    return _LineMap(rm, pix, comps)
+    return _LineMap(rm, pix, comps, scale)
 
 
 class LineMaps:
@@ -495,7 +496,7 @@ def _find_seam_at(grey: np.ndarray, settings: VisionSettings, scale: int, depth_
     _weigh_by_plate_sides(comps, score, top, rm.half, scale)
     # a line with the table on both sides (a wire, a slot, the gap between clamps) is no seam
     score[_seam_on_table.table_lines(comps, top[np.argsort(-score[top], kind="stable")],
-                                     lines.closing_table(scale), rank + 1).on_table] = 0
+                                     lines.closing_table, rank + 1).on_table] = 0
     best = int(top[np.argmax(score[top])])
     if rank:
         ranked = top[np.argsort(-score[top], kind="stable")]

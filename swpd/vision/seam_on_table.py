@@ -73,15 +73,13 @@ class ClosingTable:
         return bool(_plate_region.plate_regions(self.closing, self.table).regions)
 
 
-def table_lines(comps, ranked: np.ndarray, closing, wanted: int = 1) -> TableVeto:
+def table_lines(comps, ranked: np.ndarray, view: ClosingTable, wanted: int = 1) -> TableVeto:
     """The candidates of ``ranked`` (component labels of ``comps``, a :class:`~.seam._Components`,
-    best first) that lie on the table, as told by the plate regions of ``closing`` (the view's
-    closing at CLOSING_SCALE, :func:`coarse_closing`, or a :class:`ClosingTable` of it). Looked
-    at in rank order until ``wanted`` candidates are kept: the ones after them cannot change the
-    choice."""
+    best first) that lie on the table, as told by the plate regions of ``view`` (the view's
+    closing at CLOSING_SCALE, :func:`coarse_closing`, with its table level). Looked at in rank
+    order until ``wanted`` candidates are kept: the ones after them cannot change the choice."""
     if not len(ranked):
         return TableVeto(False, [], {})
-    view = closing if isinstance(closing, ClosingTable) else ClosingTable(closing)
     table = view.table
     if table.border_at_table() < TABLE_BORDER_HOLD:
         return TableVeto(False, [], {})

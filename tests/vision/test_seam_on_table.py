@@ -48,7 +48,7 @@ def test_the_wire_is_the_vetoed_candidate():
     pix = seam._coherent_pixels(rm.ridge, rm.thr)
     comps = seam._components(rm.ridge, pix, 2)
     labels = np.arange(1, comps.n)
-    closing = seam_on_table.coarse_closing(rm.half, rm.ridge, 2)
+    closing = seam_on_table.ClosingTable(seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
     veto = seam_on_table.table_lines(comps, labels[comps.length[1:] >= 100], closing, wanted=99)
     assert veto.applies
     centre = {lb: (comps.mx[lb], comps.my[lb]) for lb in veto.shares}
@@ -69,5 +69,5 @@ def test_no_veto_when_the_workpiece_fills_the_view():
     pix = seam._coherent_pixels(rm.ridge, rm.thr)
     comps = seam._components(rm.ridge, pix, 2)
     top = np.arange(1, comps.n)[comps.length[1:] >= 100]
-    closing = seam_on_table.coarse_closing(rm.half, rm.ridge, 2)
+    closing = seam_on_table.ClosingTable(seam_on_table.coarse_closing(rm.half, rm.ridge, 2))
     assert not seam_on_table.table_lines(comps, top, closing, wanted=99).on_table
