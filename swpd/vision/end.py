@@ -660,9 +660,10 @@ def _agreement_factors(end: _End, initial, settings: VisionSettings, grey) -> No
     d_coarse = _norm2(end.swp - initial)
     half_win = 0.5 * min(ww, wh)
     step = end.jog if getattr(settings, "joint", "auto") in ("lap", "tee") else 0.0
-    end.factors["agree"] = float(_conf.fine_agreement(d_fine, step) * min(max(1.2 - d_coarse / half_win, 0), 1))
+    coarse_q = min(max(1.2 - d_coarse / half_win, 0), 1)
+    end.factors["agree"] = float(_conf.fine_agreement(d_fine, step) * coarse_q)
     if step > 0:
-        end.strict["agree"] = float(_conf.fine_agreement(d_fine) * np.clip(1.2 - d_coarse / half_win, 0, 1))
+        end.strict["agree"] = float(_conf.fine_agreement(d_fine) * coarse_q)
     bx = _pixels_box(grey.shape, end.swp, 6)
     if bx is not None:
         patch = grey[bx[1] : bx[3], bx[0] : bx[2]]
@@ -995,7 +996,7 @@ def _boundary_directions(res: dict, u: np.ndarray, nrm: np.ndarray) -> dict:
     bdirs = {}
     for side in (-1, 1):
         d = res[side][1] * u + nrm
-        bdirs[side] = side * d / math.sqrt(d.dot(d))  # = np.linalg.norm(d)
+        bdirs[side] = side * d / _norm2(d)
     return bdirs
 
 
