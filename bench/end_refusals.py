@@ -98,9 +98,9 @@ def cause_of(offset: EndOffset | None) -> str:
     return "at the end"
 
 
-def _seam_end_offset(image, settings: VisionSettings, truth_px, truth_ewp_px) -> EndOffset | None:
-    """Where the seam the detector followed ends, relative to the truth (None: none followed)."""
-    an = _swp.analyse(image, settings)
+def _seam_end_offset(an: _swp.Analysis, settings: VisionSettings, truth_px, truth_ewp_px) -> EndOffset | None:
+    """Where the seam the detector followed (its analysis ``an``) ends, relative to the truth
+    (None: none followed)."""
     seam = an.seam
     if seam is None or seam.closed:
         return None
@@ -120,10 +120,10 @@ def refusals_of(seed: int, base, cache: Path | None, reason: str) -> list[Refusa
         settings = replace(settings, joint=truth["joint"])
     out = []
     for side, image in (("left", left), ("right", right)):
-        det = _swp.detect_swp(image, settings)
-        if det.ok or reason not in det.reason:
+        an = _swp.analyse(image, settings)  # (detect_swp's detection, with the seam it followed)
+        if an.detection.ok or reason not in an.detection.reason:
             continue
-        offset = _seam_end_offset(image, settings, truth["swp_px"][side], truth["ewp_px"][side])
+        offset = _seam_end_offset(an, settings, truth["swp_px"][side], truth["ewp_px"][side])
         ends = f"{cell.tags.get('end_x0')}/{cell.tags.get('end_xL')}"
         out.append(Refusal(seed, side, str(cell.tags.get("polarity")), ends, offset, cause_of(offset)))
     return out
